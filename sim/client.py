@@ -1,0 +1,84 @@
+"""A simulator behind zenoh that a learner cannot tell from the in-process one."""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import zenoh
+
+from sim.messages import ExecuteReply, ExecuteRequest, SimInfo
+from sim.spaces import Box
+from wire.keys import Keys
+from wire.rpc import PeerError, request
+
+log = logging.getLogger("orch.sim.client")
+
+
+def live_simulators(session: zenoh.Session, keys: Keys, timeout: float = 2.0) -> list[str]:
+    """Instances holding a liveliness token, sorted so every client picks the same one first."""
+    names = {Keys.last_chunk(reply.ok.key_expr) for reply in session.liveliness().get(keys.alive("sims"), timeout=timeout) if reply.ok}
+    return sorted(names)
+
+
+class RemoteSimulator:
+    """The Simulator interface over zenoh.
+
+    Actions are checked here before they leave, so bad input fails the same way as in-process.
+    If the simulator dies, the next live one with the same environment config takes over:
+    all simulators are deterministic, so the results do not change.
+    """
+
+    def __init__(self, session: zenoh.Session, keys: Keys, instance: str | None = None, timeout: float = 10.0) -> None:
+        self._session = session
+        self._keys = keys
+        self._timeout = timeout
+        self._pinned = instance is not None
+        self.instance = instance or self._discover(exclude=None)
+        info = request(session, keys.sim_info(self.instance), None, SimInfo, timeout)
+        self.env_id = info.env_id
+        self._config = info.config
+        self.action_space = Box(tuple(info.action_low), tuple(info.action_high))
+        self.effect_space = Box(tuple(info.effect_low), tuple(info.effect_high))
+        self.context = np.asarray(info.context, dtype=np.float64)
+
+    def config_dict(self) -> dict:
+        return dict(self._config)
+
+    def execute(self, actions: np.ndarray) -> np.ndarray:
+        actions = self.action_space.check_batch(actions, "actions")
+        try:
+            return self._execute_on(self.instance, actions)
+        except PeerError as exc:
+            if self._pinned:
+                raise
+            log.warning("simulator %s failed (%s); looking for another", self.instance, exc)
+            self._fail_over()
+            return self._execute_on(self.instance, actions)
+
+    def _execute_on(self, instance: str, actions: np.ndarray) -> np.ndarray:
+        reply = request(self._session, self._keys.sim_execute(instance), ExecuteRequest(actions), ExecuteReply, self._timeout)
+        return self._checked(reply.effects, actions.shape[0])
+
+    def _checked(self, effects: np.ndarray, n: int) -> np.ndarray:
+        """A reply is data from the network: refuse anything that is not a valid (n, E) effect array."""
+        shape = (n, self.effect_space.dim)
+        if effects.shape != shape or effects.dtype != np.float64:
+            raise PeerError(f"simulator {self.instance} replied effects of shape {effects.shape} {effects.dtype}, expected {shape} float64")
+        missed = np.isnan(effects).all(axis=1)
+        hit = effects[~missed]
+        if not np.isfinite(hit).all() or (hit < self.effect_space.low_array).any() or (hit > self.effect_space.high_array).any():
+            raise PeerError(f"simulator {self.instance} replied effects outside the effect space")
+        return effects
+
+    def _fail_over(self) -> None:
+        instance = self._discover(exclude=self.instance)
+        info = request(self._session, self._keys.sim_info(instance), None, SimInfo, self._timeout)
+        if info.env_id != self.env_id or info.config != self._config:
+            raise PeerError(f"simulator {instance} runs a different environment; refusing to switch to it")
+        self.instance = instance
+
+    def _discover(self, exclude: str | None) -> str:
+        names = [name for name in live_simulators(self._session, self._keys) if name != exclude]
+        if not names:
+            raise PeerError(f"no live simulator under {self._keys.alive('sims')} (start one with `orch sim`)")
+        return names[0]

@@ -1,0 +1,37 @@
+"""Motor noise applied on the learner's side of the wire.
+
+The noise is drawn from the run's own generator before the actions leave, so a noisy run is as
+reproducible as a noiseless one, whichever simulator process executes it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from sim.protocol import Simulator
+
+
+class MotorNoise:
+    """A Simulator that adds N(0, sd²) to every action, clipped to the action bounds."""
+
+    def __init__(self, simulator: Simulator, sd: float, rng: np.random.Generator) -> None:
+        self.inner = simulator
+        self.sd = sd
+        self.rng = rng
+        self.env_id = simulator.env_id
+        self.action_space = simulator.action_space
+        self.effect_space = simulator.effect_space
+        self.context = simulator.context
+
+    def config_dict(self) -> dict:
+        return self.inner.config_dict()
+
+    def execute(self, actions: np.ndarray) -> np.ndarray:
+        actions = self.action_space.check_batch(actions, "actions")
+        noisy = self.action_space.clip(actions + self.rng.normal(0.0, self.sd, size=actions.shape))
+        return self.inner.execute(noisy)
+
+
+def with_motor_noise(simulator: Simulator, rng: np.random.Generator) -> Simulator:
+    """Wrap the simulator when its config asks for motor noise; return it unchanged otherwise."""
+    sd = float(simulator.config_dict().get("motor_noise", 0.0))
+    return MotorNoise(simulator, sd, rng) if sd > 0 else simulator

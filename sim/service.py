@@ -1,0 +1,54 @@
+"""`orch sim`: an environment served on zenoh, one batch of actions per query."""
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import zenoh
+
+from sim.messages import ExecuteReply, ExecuteRequest, SimInfo
+from sim.protocol import Simulator
+from wire.keys import Keys
+from wire.rpc import RequestError, serve
+
+log = logging.getLogger("orch.sim")
+MAX_BATCH = 200_000
+
+
+class SimulatorService:
+    """Execute and info queryables plus a liveliness token, on the keys of one simulator instance."""
+
+    def __init__(self, session: zenoh.Session, env: Simulator, keys: Keys, instance: str) -> None:
+        self.env = env
+        self.executed = 0
+        self._entities = [
+            serve(session, keys.sim_execute(instance), ExecuteRequest, self._execute),
+            serve(session, keys.sim_info(instance), None, self._info),
+            session.liveliness().declare_token(keys.alive("sims", instance)),
+        ]
+
+    def _execute(self, request: ExecuteRequest) -> ExecuteReply:
+        actions = request.actions
+        if actions.ndim != 2 or actions.dtype != np.float64:
+            raise RequestError(f"actions must be a 2-D float64 array, got {actions.ndim}-D {actions.dtype}")
+        if actions.shape[0] > MAX_BATCH:
+            raise RequestError(f"a batch holds at most {MAX_BATCH} actions, got {actions.shape[0]}")
+        effects = self.env.execute(actions)
+        self.executed += actions.shape[0]
+        return ExecuteReply(effects)
+
+    def _info(self, _request: None) -> SimInfo:
+        return SimInfo(
+            env_id=self.env.env_id,
+            config=self.env.config_dict(),
+            action_low=list(self.env.action_space.low),
+            action_high=list(self.env.action_space.high),
+            effect_low=list(self.env.effect_space.low),
+            effect_high=list(self.env.effect_space.high),
+            context=[float(v) for v in self.env.context],
+        )
+
+    def close(self) -> None:
+        for entity in reversed(self._entities):
+            entity.undeclare()
+        self._entities.clear()

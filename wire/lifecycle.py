@@ -1,0 +1,42 @@
+"""Running a zenoh service process until SIGTERM or SIGINT, and closing its session on every path.
+
+Zenoh callbacks run on non-daemon threads: a session left open keeps the process alive forever,
+and atexit runs too late, so the session is closed in a finally block as soon as a signal arrives.
+"""
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+
+from wire.session import ZenohOptions, open_session
+
+log = logging.getLogger("orch")
+
+
+def setup_logging(verbose: bool = False) -> None:
+    """Logs go to stderr: zenoh writes its own to stdout, which stays free of protocol data."""
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+
+
+def serve_until_stopped(options: ZenohOptions, start: Callable[[zenoh.Session], Any], ready_message: str) -> None:
+    """Open a session, start the service on it, block until a signal, then undeclare and close."""
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        with open_session(options) as session:
+            service = start(session)
+            try:
+                log.info(ready_message)
+                while not stop.wait(0.2):
+                    pass
+            finally:
+                service.close()
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    log.info("stopped")
