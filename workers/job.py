@@ -1,0 +1,101 @@
+"""A job is one (algorithm, seed) run with everything needed to replay it; executing it yields the rows to store.
+
+The split follows submitit's: a Job says what to run, and whoever executes it (`orch run` here,
+a pool worker elsewhere) says where, with which simulator and which teachers.
+"""
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import socket
+import subprocess
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from sim.noise import with_motor_noise
+from sim.protocol import Simulator
+from workers.config import LearnerConfig
+from workers.learner import Progress
+from workers.run import RunOutput, run_learner
+from workers.teaching import TeacherPool
+
+VERSIONED_PACKAGES = ("sgim-orch", "numpy", "scipy", "pyarrow", "eclipse-zenoh", "msgpack")
+
+
+@dataclass(frozen=True)
+class Job:
+    algorithm: str
+    seed: int
+    env_name: str
+    env_config: dict
+    learner_config: LearnerConfig = field(default_factory=LearnerConfig)
+    experiment: str = "default"
+
+    @property
+    def run_id(self) -> str:
+        """Named by algorithm and seed, and a digest of the configs: a different config is a different run."""
+        canonical = json.dumps([self.env_name, self.env_config, self.learner_config.to_dict()], sort_keys=True)
+        return f"{self.algorithm}-seed{self.seed}-{hashlib.sha256(canonical.encode()).hexdigest()[:8]}"
+
+
+@dataclass(frozen=True)
+class JobResult:
+    run_row: dict
+    output: RunOutput
+
+
+def execute_job(job: Job, simulator: Simulator, teachers: TeacherPool | None = None,
+                progress: Progress | None = None, attempts: int = 1) -> JobResult:
+    """Run the job's learner and describe the run for the `runs` table."""
+    started = datetime.now(timezone.utc)
+    clock = time.perf_counter()
+    noise = np.random.default_rng(np.random.SeedSequence([job.seed, 1]))
+    output = run_learner(job.algorithm, job.seed, with_motor_noise(simulator, noise), job.learner_config, progress, teachers)
+    run_row = {
+        "run_id": job.run_id,
+        "experiment": job.experiment,
+        "algorithm": job.algorithm,
+        "seed": job.seed,
+        "env_name": job.env_name,
+        "env_config": job.env_config,
+        "learner_config": job.learner_config.to_dict(),
+        "status": "complete",
+        "attempts": attempts,
+        "worker": f"{socket.gethostname()}-{os.getpid()}",
+        "host": socket.gethostname(),
+        "started_at": started,
+        "finished_at": datetime.now(timezone.utc),
+        "wall_seconds": time.perf_counter() - clock,
+        "final_error": output.final_error,
+        "package_versions": package_versions(),
+        "git_revision": git_revision(),
+    }
+    return JobResult(run_row, output)
+
+
+def package_versions() -> dict[str, str]:
+    versions = {}
+    for name in VERSIONED_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+@functools.cache
+def git_revision() -> str | None:
+    """The revision of the checkout orch runs from, if it runs from one."""
+    try:
+        result = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+                                capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return result.stdout.strip() if result.returncode == 0 else None
