@@ -1,0 +1,163 @@
+"""`orch results`: summaries, SQL and figures from a results folder, every failure told in one line."""
+from __future__ import annotations
+
+import csv
+import functools
+import io
+import json
+from collections.abc import Callable, Iterator
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import click
+import pyarrow as pa
+from rich.console import Console
+from rich.measure import Measurement
+from rich.table import Table
+
+import results
+from results.errors import ResultsError
+from results.plots import errors_figure, save_png, strategies_figure
+from results.summary import query, summary
+
+_RESULT_DIR = click.argument("result_dir", metavar="DIR", type=click.Path(path_type=Path))
+
+
+@click.group("results")
+def results_group() -> None:
+    """Summaries, SQL and figures from a results folder written by orch.
+
+    DIR holds three hive-partitioned Parquet tables, one file per run and table:
+    runs/ (one row per run), evaluations/ (one row per run, checkpoint and benchmark point) and
+    episodes/ (one row per episode), each under algorithm=<name>/. Only runs whose runs file exists
+    are shown, so a folder can be read while a launch is still writing to it.
+    """
+
+
+def _one_line_errors(command: Callable[..., None]) -> Callable[..., None]:
+    """Users get what is wrong and where, not a traceback."""
+
+    @functools.wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> None:
+        try:
+            command(*args, **kwargs)
+        except (ResultsError, OSError) as exc:
+            raise click.ClickException(str(exc)) from None
+
+    return wrapper
+
+
+@results_group.command("summary")
+@_RESULT_DIR
+@_one_line_errors
+def summary_command(result_dir: Path) -> None:
+    """Mean error per algorithm and checkpoint, with its 95 % CI and a test against sagg-riac.
+
+    One row per algorithm and checkpoint (n_actions) over the complete runs: n runs, the mean over runs
+    of each run's mean benchmark error and its std, the 95 % CI half-width (t distribution) and the
+    Welch t-test p-value against sagg-riac at the same checkpoint (empty where it cannot be computed).
+    """
+    table = summary(_open_with_runs(result_dir))
+    if table.num_rows == 0:
+        raise ResultsError(f"{result_dir} holds no evaluations of complete runs")
+    _print_table(table)
+
+
+@results_group.command("query")
+@_RESULT_DIR
+@click.argument("sql")
+@click.option("--csv", "as_csv", is_flag=True, help="Print every row as CSV, for scripts, instead of a table.")
+@click.option("--max-rows", default=100, show_default=True, type=click.IntRange(min=1),
+              help="Rows shown in the table view (--csv prints them all).")
+@_one_line_errors
+def query_command(result_dir: Path, sql: str, as_csv: bool, max_rows: int) -> None:
+    """Run SQL (DuckDB dialect) over the tables runs, evaluations and episodes.
+
+    \b
+    Examples:
+      orch results query out "SELECT algorithm, count(*) AS runs FROM runs GROUP BY ALL"
+      orch results query out --csv "SELECT * FROM evaluations WHERE missed" > misses.csv
+    """
+    table = query(_open_with_runs(result_dir), sql)
+    if as_csv:
+        click.echo(_csv_text(table), nl=False)
+    else:
+        _print_table(table, max_rows)
+
+
+@results_group.command("plot")
+@_RESULT_DIR
+@click.option("--out", "out_dir", metavar="FOLDER", type=click.Path(path_type=Path), default=None,
+              help="Folder to write the PNGs to. Default: DIR/figures.")
+@click.option("--algorithm", default="sgim-im", show_default=True,
+              help="The learner whose strategy choices figure 7 shows.")
+@_one_line_errors
+def plot_command(result_dir: Path, out_dir: Path | None, algorithm: str) -> None:
+    """Write the paper's figures 6 and 7 as PNGs and print their paths.
+
+    fig6_errors.png: mean benchmark error against the number of actions, one line per algorithm, with
+    std error bars (figure 6). fig7_strategies.png: the percentage of actions spent on each strategy,
+    autonomous or each teacher, against the number of actions (figure 7).
+    """
+    result_set = _open_with_runs(result_dir)
+    # Both are built before either is written: an error leaves no half set of figures behind.
+    figures = {
+        "fig6_errors.png": errors_figure(result_set),
+        "fig7_strategies.png": strategies_figure(result_set, algorithm),
+    }
+    for name, figure in figures.items():
+        click.echo(save_png(figure, (out_dir or result_dir / "figures") / name))
+
+
+def _open_with_runs(result_dir: Path) -> results.ResultSet:
+    """The library reads a missing folder as empty; on the command line that is a wrong path."""
+    if not result_dir.is_dir():
+        raise ResultsError(f"{result_dir}: no such folder")
+    result_set = results.open(result_dir)
+    if not result_set.run_keys:
+        raise ResultsError(f"{result_dir} holds no orch runs (no runs/algorithm=*/*.parquet files)")
+    return result_set
+
+
+def _print_table(table: pa.Table, max_rows: int | None = None) -> None:
+    shown = table.slice(0, max_rows)
+    view = Table(*table.column_names)
+    for column, field in zip(view.columns, table.schema):
+        numeric = pa.types.is_integer(field.type) or pa.types.is_floating(field.type) or pa.types.is_decimal(field.type)
+        column.justify = "right" if numeric else "left"
+    for row in _rows(shown, precise=False):
+        view.add_row(*row)
+    console = Console(markup=False, highlight=False)
+    if not console.is_terminal:  # piped output has no width to fit: keep every cell whole
+        console.width = Measurement.get(console, console.options.update_width(10_000), view).maximum
+    console.print(view)
+    if shown.num_rows < table.num_rows:
+        console.print(f"showing {shown.num_rows} of {table.num_rows} rows (use --max-rows or --csv for more)")
+
+
+def _csv_text(table: pa.Table) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(table.column_names)
+    writer.writerows(_rows(table, precise=True))
+    return buffer.getvalue()
+
+
+def _rows(table: pa.Table, precise: bool) -> Iterator[list[str]]:
+    """Cells as text, column by column, since SQL results may repeat a column name."""
+    columns = [column.to_pylist(maps_as_pydicts="strict") for column in table.columns]
+    for values in zip(*columns):
+        yield [_cell(value, precise) for value in values]
+
+
+def _cell(value: Any, precise: bool) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return repr(value) if precise else f"{value:.4g}"
+    if isinstance(value, (list, dict)):
+        return json.dumps(value)
+    if isinstance(value, datetime):
+        return value.isoformat()
+    return str(value)

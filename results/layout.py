@@ -1,0 +1,80 @@
+"""Where a run's files live, so that writer and reader agree on one hive layout:
+`DIR/<table>/algorithm=<algorithm>/<run_id>.parquet`.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from results.errors import ResultsError
+from results.schema import PARTITION_COLUMN, TABLES
+
+TEMP_PREFIX = ".tmp-"
+"""Files being written start with this: hidden, so that readers and Parquet tools skip them."""
+
+_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]*")
+
+
+def check_name(what: str, value: object) -> str:
+    """Names become path parts: anything else could escape the folder, or hide the file from readers."""
+    if not isinstance(value, str) or not _NAME.fullmatch(value):
+        raise ResultsError(
+            f"{what} {value!r} cannot be used in a file name: use letters, digits, '.', '_' and '-', "
+            "not starting with '.'"
+        )
+    return value
+
+
+@dataclass(frozen=True, order=True)
+class RunKey:
+    """A run's address: its files are named by run id inside its algorithm's partition."""
+
+    algorithm: str
+    run_id: str
+
+    def __post_init__(self) -> None:
+        check_name("algorithm", self.algorithm)
+        check_name("run_id", self.run_id)
+
+    def path(self, root: Path, table: str) -> Path:
+        return root / table / _partition(self.algorithm) / f"{self.run_id}.parquet"
+
+
+def check_folders(root: Path, algorithm: str | None = None) -> None:
+    """Refuse a folder whose shape says it holds something other than orch results."""
+    folders = [root, *(root / table for table in TABLES)]
+    if algorithm is not None:
+        folders += [root / table / _partition(algorithm) for table in TABLES]
+    for folder in folders:
+        if folder.exists() and not folder.is_dir():
+            raise ResultsError(f"{folder} is a file where a folder of orch results is expected")
+
+
+def stored_runs(root: Path) -> list[RunKey]:
+    """The runs whose runs file exists: that file is written last, so it marks a run as completely written."""
+    keys = []
+    for partition in (root / "runs").glob(_partition("*")):
+        algorithm = _algorithm_of(partition)
+        if partition.is_dir() and _is_name(algorithm):
+            keys += [RunKey(algorithm, file.stem) for file in partition.glob("*.parquet") if _is_name(file.stem)]
+    return sorted(keys)
+
+
+def find_run(root: Path, run_id: str) -> RunKey | None:
+    """The stored run with this id, whichever algorithm's partition holds it."""
+    check_name("run_id", run_id)
+    paths = sorted((root / "runs").glob(f"{_partition('*')}/{run_id}.parquet"))
+    return RunKey(_algorithm_of(paths[0].parent), run_id) if paths else None
+
+
+def _partition(algorithm: str) -> str:
+    return f"{PARTITION_COLUMN}={algorithm}"
+
+
+def _algorithm_of(partition: Path) -> str:
+    return partition.name.removeprefix(f"{PARTITION_COLUMN}=")
+
+
+def _is_name(value: str) -> bool:
+    return bool(_NAME.fullmatch(value))
