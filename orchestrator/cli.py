@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import click
 
+from orchestrator.run_cli import run_command
 from orchestrator.sim_cli import sim_group
+from orchestrator.teacher_cli import teacher_command
+from results.cli import results_group
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
@@ -16,4 +19,7 @@ def main() -> None:
     """
 
 
+main.add_command(run_command)
 main.add_command(sim_group)
+main.add_command(teacher_command)
+main.add_command(results_group)

@@ -1,8 +1,6 @@
 """The air-hockey environment's parameters: one frozen record, recorded with every run."""
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 from dataclasses import asdict, dataclass, fields
 
@@ -83,8 +81,3 @@ class AirHockeyConfig:
                 value = tuple(value)
             values[name] = value
         return cls(**values)
-
-    def digest(self) -> str:
-        """A stable hash of the values, for cache keys: same physics, same digest."""
-        canonical = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(canonical.encode()).hexdigest()[:16]

@@ -1,6 +1,8 @@
 """Versioned environment names, so a second environment can be added without touching the learners."""
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Callable
 from typing import Any
 
@@ -24,6 +26,12 @@ def make(name: str, **overrides: Any) -> Simulator:
     if name not in _FACTORIES:
         raise ConfigError(f"unknown environment {name!r} (known: {', '.join(sorted(_FACTORIES))})")
     return _FACTORIES[name](overrides)
+
+
+def env_digest(simulator: Simulator) -> str:
+    """A stable hash of the environment's name and config: same physics, same digest (cache keys, checks)."""
+    canonical = json.dumps([simulator.env_id, simulator.config_dict()], sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
 
 def names() -> list[str]:

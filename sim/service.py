@@ -9,7 +9,7 @@ import zenoh
 from sim.messages import ExecuteReply, ExecuteRequest, SimInfo
 from sim.protocol import Simulator
 from wire.keys import Keys
-from wire.rpc import RequestError, serve
+from wire.rpc import Declared, RequestError, serve
 
 log = logging.getLogger("orch.sim")
 MAX_BATCH = 200_000
@@ -21,11 +21,11 @@ class SimulatorService:
     def __init__(self, session: zenoh.Session, env: Simulator, keys: Keys, instance: str) -> None:
         self.env = env
         self.executed = 0
-        self._entities = [
+        self._declared = Declared(
             serve(session, keys.sim_execute(instance), ExecuteRequest, self._execute),
             serve(session, keys.sim_info(instance), None, self._info),
             session.liveliness().declare_token(keys.alive("sims", instance)),
-        ]
+        )
 
     def _execute(self, request: ExecuteRequest) -> ExecuteReply:
         actions = request.actions
@@ -49,6 +49,4 @@ class SimulatorService:
         )
 
     def close(self) -> None:
-        for entity in reversed(self._entities):
-            entity.undeclare()
-        self._entities.clear()
+        self._declared.close()

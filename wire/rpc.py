@@ -77,3 +77,14 @@ def _error_text(payload: bytes) -> str:
     except DecodeError:
         pass
     return "error reply without a readable message"
+
+
+class Declared:
+    """Zenoh entities of one service, undeclared together, newest first, exactly once."""
+
+    def __init__(self, *entities: Any) -> None:
+        self._entities = list(entities)
+
+    def close(self) -> None:
+        while self._entities:
+            self._entities.pop().undeclare()

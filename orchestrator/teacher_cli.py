@@ -1,0 +1,71 @@
+"""`orch teacher`: build (or load) a demonstration set and serve it on zenoh."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+import sim
+from orchestrator.options import zenoh_options
+from orchestrator.sim_cli import build_env, env_options
+from teachers.cache import cached_demo_set, default_cache_dir
+from teachers.demo_set import DemoSet, InvalidDemoSet, build_demo_set
+from teachers.exemplars import InvalidExemplars, read_exemplars
+from teachers.search import Bins
+from teachers.service import TeacherService
+from wire.keys import Keys, check_name
+from wire.lifecycle import serve_until_stopped, setup_logging
+from wire.session import SessionError, ZenohOptions
+
+
+def load_demo_set(env: sim.Simulator, low: float, high: float, seed: int, source: str | None, cache_dir: Path) -> DemoSet:
+    """From a Parquet of exemplars when given (not cached: the file is the source), else the cached paper build."""
+    digest = sim.env_digest(env)
+    bins = Bins(low, high)
+    if source is not None:
+        return build_demo_set(env, bins, seed, digest, exemplars=read_exemplars(source, env))
+    return cached_demo_set(cache_dir, env, digest, seed, bins, lambda: build_demo_set(env, bins, seed, digest))
+
+
+@click.command("teacher")
+@click.option("--name", required=True, help="Teacher name, unique in the experiment (e.g. teacher3).")
+@click.option("--range", "value_range", type=(float, float), required=True, metavar="LO HI",
+              help="The part of the effect space it demonstrates, one demonstration per 0.01 bin.")
+@click.option("--from", "source", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Parquet of (action, effect) exemplars to take demonstrations from, e.g. an earlier run's.")
+@click.option("--seed", default=0, show_default=True, type=click.IntRange(min=0), help="Seed of the set and of its draws.")
+@click.option("--cache", "cache_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder of cached demo sets. Default: $ORCH_CACHE/teachers or ~/.cache/orch/teachers.")
+@env_options
+@click.option("--verbose", "-v", is_flag=True)
+@zenoh_options
+def teacher_command(name: str, value_range: tuple[float, float], source: str | None, seed: int, cache_dir: Path | None,
+                    env_name: str, env_config: str | None, verbose: bool, zenoh: ZenohOptions) -> None:
+    """Serve a teacher: demonstrations (action, effect) from its range, on request.
+
+    The set is built once per environment config and seed, from Random and SAGG-RIAC exemplars and a
+    targeted search for the bins they miss, then cached. Learners discover the teacher by its
+    liveliness token and ask it for demonstrations; each answer is drawn from
+    (seed, run id, request number), so runs replay exactly.
+
+    \b
+    The paper's teachers:
+      orch teacher --name teacher1 --range -1 0.5
+      orch teacher --name teacher2 --range 0.5 1
+    """
+    setup_logging(verbose)
+    low, high = value_range
+    try:
+        check_name(name, "--name")
+        keys = Keys(zenoh.experiment)
+        env = build_env(env_name, env_config)
+        bounds = env.effect_space
+        if not (bounds.low[0] <= low < high <= bounds.high[0]):
+            raise click.BadParameter(f"must satisfy {bounds.low[0]} <= LO < HI <= {bounds.high[0]}", param_hint="--range")
+        demo_set = load_demo_set(env, low, high, seed, source, cache_dir or default_cache_dir())
+        serve_until_stopped(zenoh, lambda session: TeacherService(session, keys, name, demo_set),
+                            f"teacher {name} serving {len(demo_set)} demonstrations of [{low:g}, {high:g}]")
+    except (InvalidDemoSet, InvalidExemplars, SessionError) as exc:
+        raise click.ClickException(str(exc)) from None
+    except ValueError as exc:
+        raise click.UsageError(str(exc)) from None

@@ -1,0 +1,90 @@
+"""Demonstration sets cached as Parquet, keyed by environment config digest, seed and range.
+
+Building a set costs minutes of simulation, so it is done once; but a cache file is never trusted:
+its metadata must match the key and every demonstration must validate, or the set is rebuilt.
+"""
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from results import write_parquet_atomically
+from sim.protocol import Simulator
+from teachers.demo_set import DemoSet, InvalidDemoSet
+from teachers.exemplars import InvalidExemplars, exemplar_arrays, exemplar_table
+from teachers.search import Bins
+
+log = logging.getLogger("orch.teachers.cache")
+FORMAT = b"orch.demo_set.v1"
+
+
+def default_cache_dir() -> Path:
+    return Path(os.environ.get("ORCH_CACHE", Path.home() / ".cache" / "orch")) / "teachers"
+
+
+def cache_path(cache_dir: Path, env_id: str, env_digest: str, seed: int, bins: Bins) -> Path:
+    return cache_dir / f"{env_id}-{env_digest}-seed{seed}-{bins.low:+.4f}-{bins.high:+.4f}-w{bins.width:g}.parquet"
+
+
+def _checksum(actions: np.ndarray, effects: np.ndarray) -> str:
+    return hashlib.sha256(actions.astype("<f8").tobytes() + effects.astype("<f8").tobytes()).hexdigest()
+
+
+def save(demo_set: DemoSet, path: Path) -> None:
+    """Atomic, so a teacher killed while caching leaves either the old file or the new one."""
+    table = exemplar_table(demo_set.actions, demo_set.effects)
+    meta = {
+        b"orch.format": FORMAT,
+        b"env_id": demo_set.env_id.encode(),
+        b"env_digest": demo_set.env_digest.encode(),
+        b"seed": str(demo_set.seed).encode(),
+        b"bins": f"{demo_set.bins.low!r},{demo_set.bins.high!r},{demo_set.bins.width!r}".encode(),
+        b"context": ",".join(repr(float(v)) for v in demo_set.context).encode(),
+        b"checksum": _checksum(demo_set.actions, demo_set.effects).encode(),
+    }
+    write_parquet_atomically(path, table.replace_schema_metadata(meta))
+
+
+def load(path: Path, simulator: Simulator, env_digest: str, seed: int, bins: Bins) -> DemoSet:
+    """Read and validate a cached set; InvalidDemoSet says why it cannot be used."""
+    try:
+        table = pq.read_table(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise InvalidDemoSet(f"{path} is not a readable Parquet file: {exc}") from None
+    meta = table.schema.metadata or {}
+    expected = {b"orch.format": FORMAT, b"env_id": simulator.env_id.encode(), b"env_digest": env_digest.encode(),
+                b"seed": str(seed).encode(), b"bins": f"{bins.low!r},{bins.high!r},{bins.width!r}".encode()}
+    for key, value in expected.items():
+        if meta.get(key) != value:
+            raise InvalidDemoSet(f"{path}: {key.decode()} is {meta.get(key)!r}, expected {value!r}")
+    try:
+        actions, effects = exemplar_arrays(table, simulator, str(path))
+    except InvalidExemplars as exc:
+        raise InvalidDemoSet(str(exc)) from None
+    if meta.get(b"checksum") != _checksum(actions, effects).encode():
+        raise InvalidDemoSet(f"{path}: checksum mismatch (the file was modified)")
+    demo_set = DemoSet(bins, actions, effects, np.asarray(simulator.context, dtype=np.float64), simulator.env_id, env_digest, seed)
+    demo_set.validate(simulator)
+    return demo_set
+
+
+def cached_demo_set(cache_dir: Path, simulator: Simulator, env_digest: str, seed: int, bins: Bins,
+                    build: Callable[[], DemoSet]) -> DemoSet:
+    """The cached set if it validates; otherwise build, validate, cache and return a new one."""
+    path = cache_path(cache_dir, simulator.env_id, env_digest, seed, bins)
+    if path.exists():
+        try:
+            return load(path, simulator, env_digest, seed, bins)
+        except InvalidDemoSet as exc:
+            log.warning("rebuilding the demo set: %s", exc)
+    demo_set = build()
+    demo_set.validate(simulator)
+    save(demo_set, path)
+    return demo_set

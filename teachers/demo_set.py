@@ -1,0 +1,97 @@
+"""A teacher's demonstration set: one (action, effect) per 0.01 bin of its range (paper 4.2.2).
+
+The paper simulates teachers with exemplars of Random and SAGG-RIAC learners; bins those learners
+leave empty (the region behind the obstacle, mostly) are filled by a targeted search.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.protocol import Simulator
+from teachers.search import Bins, fill_bins, first_per_bin
+from workers.config import LearnerConfig
+from workers.run import run_learner
+
+log = logging.getLogger("orch.teachers")
+
+SOURCE_ALGORITHMS = ("random", "sagg-riac")
+
+
+class InvalidDemoSet(ValueError):
+    """A set that fails validation: the message names the demonstration and the fault."""
+
+
+@dataclass(frozen=True)
+class DemoSet:
+    """Demonstrations in bin order; `context` is the single context of the environment."""
+
+    bins: Bins
+    actions: np.ndarray
+    effects: np.ndarray
+    context: np.ndarray
+    env_id: str
+    env_digest: str
+    seed: int
+
+    def __len__(self) -> int:
+        return self.actions.shape[0]
+
+    def validate(self, simulator: Simulator) -> None:
+        """Shapes, finite values, bounds, one per bin, and each effect reproduced by its action."""
+        n, action_dim = self.actions.shape if self.actions.ndim == 2 else (0, -1)
+        if action_dim != simulator.action_space.dim or self.effects.shape != (n, simulator.effect_space.dim):
+            raise InvalidDemoSet(f"demo set arrays have shapes {self.actions.shape} and {self.effects.shape}")
+        if n == 0:
+            raise InvalidDemoSet("demo set is empty")
+        for what, values in (("action", self.actions), ("effect", self.effects)):
+            bad = ~np.isfinite(values).all(axis=1)
+            if bad.any():
+                raise InvalidDemoSet(f"demonstration {int(np.argmax(bad))} has a non-finite {what}")
+        simulator.action_space.check_batch(self.actions, "demonstration actions")
+        index = self.bins.index(self.effects[:, 0])
+        if (index < 0).any() or np.unique(index).size != n:
+            raise InvalidDemoSet(f"demonstrations must hold one effect per bin of [{self.bins.low}, {self.bins.high}]")
+        reproduced = simulator.execute(self.actions)
+        wrong = ~(reproduced == self.effects).all(axis=1)
+        if wrong.any():
+            raise InvalidDemoSet(f"demonstration {int(np.argmax(wrong))} does not reproduce its effect")
+
+
+def build_demo_set(
+    simulator: Simulator,
+    bins: Bins,
+    seed: int,
+    env_digest: str,
+    exemplars: tuple[np.ndarray, np.ndarray] | None = None,
+    learner_actions: int = 10_000,
+    max_search_actions: int = 2_000_000,
+) -> DemoSet:
+    """Pick one exemplar per bin, from `exemplars` or from fresh Random and SAGG-RIAC runs, then search.
+
+    Deterministic given the simulator's config, the seed and the exemplars.
+    """
+    streams = np.random.SeedSequence(seed).spawn(2)
+    if exemplars is None:
+        exemplars = _learner_exemplars(simulator, streams[0], learner_actions)
+    actions, effects = exemplars
+    fill = first_per_bin(bins, actions, effects)
+    if not fill.filled.all():
+        log.info("%d of %d bins empty after the exemplars; searching", int((~fill.filled).sum()), bins.count)
+        fill = fill_bins(simulator, bins, actions, effects, np.random.default_rng(streams[1]), max_search_actions)
+    if not fill.filled.all():
+        raise InvalidDemoSet(f"{int((~fill.filled).sum())} bins of [{bins.low}, {bins.high}] stay empty after "
+                             f"{fill.actions_executed} search actions")
+    log.info("demo set for [%g, %g]: %d demonstrations, %d search actions", bins.low, bins.high, bins.count, fill.actions_executed)
+    return DemoSet(bins, fill.actions, fill.effects, np.asarray(simulator.context, dtype=np.float64),
+                   simulator.env_id, env_digest, seed)
+
+
+def _learner_exemplars(simulator: Simulator, seeds: np.random.SeedSequence, actions: int) -> tuple[np.ndarray, np.ndarray]:
+    """The memories of a Random and a SAGG-RIAC learner, concatenated in that order."""
+    config = LearnerConfig(actions=actions, eval_every=actions)
+    outputs = [run_learner(name, int(child.generate_state(1)[0]), simulator, config)
+               for name, child in zip(SOURCE_ALGORITHMS, seeds.spawn(len(SOURCE_ALGORITHMS)))]
+    return np.concatenate([o.actions for o in outputs]), np.concatenate([o.effects for o in outputs])

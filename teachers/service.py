@@ -1,0 +1,51 @@
+"""`orch teacher`: a demonstration set served on zenoh, with a liveliness token learners discover."""
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import zenoh
+
+from teachers.demo_set import DemoSet
+from teachers.messages import DemoReply, DemoRequest, TeacherInfo
+from wire.keys import Keys
+from wire.rpc import Declared, RequestError, serve
+
+MAX_RUN_ID = 128
+
+
+def draw_index(seed: int, run_id: str, request_number: int, size: int) -> int:
+    """A uniform draw seeded by (teacher seed, run id, request number): the same request, the same demo."""
+    run_key = int.from_bytes(hashlib.sha256(run_id.encode()).digest()[:8], "little")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, run_key, request_number]))
+    return int(rng.integers(size))
+
+
+class TeacherService:
+    def __init__(self, session: zenoh.Session, keys: Keys, name: str, demo_set: DemoSet) -> None:
+        self.name = name
+        self.demo_set = demo_set
+        self.served = 0
+        self._declared = Declared(
+            serve(session, keys.teacher_demo(name), DemoRequest, self._demo),
+            serve(session, keys.teacher_info(name), None, self._info),
+            session.liveliness().declare_token(keys.alive("teachers", name)),
+        )
+
+    def _demo(self, request: DemoRequest) -> DemoReply:
+        if not 0 < len(request.run_id) <= MAX_RUN_ID:
+            raise RequestError(f"run_id must be 1-{MAX_RUN_ID} characters")
+        if request.request_number < 0 or request.request_number >= 2**63:
+            raise RequestError("request_number must be a non-negative 64-bit integer")
+        index = draw_index(self.demo_set.seed, request.run_id, request.request_number, len(self.demo_set))
+        self.served += 1
+        return DemoReply(self.name, self.demo_set.actions[index], self.demo_set.effects[index],
+                         self.demo_set.context, self.demo_set.env_id, self.demo_set.env_digest)
+
+    def _info(self, _request: None) -> TeacherInfo:
+        bins = self.demo_set.bins
+        return TeacherInfo(self.name, bins.low, bins.high, len(self.demo_set), self.demo_set.env_id,
+                           self.demo_set.env_digest, self.demo_set.seed)
+
+    def close(self) -> None:
+        self._declared.close()
