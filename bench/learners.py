@@ -1,7 +1,6 @@
 """Speed of the learners in-process on air-hockey-v1: actions/s, the learner's own share, peak memory.
 
-    python -m bench.learners [--seeds 0 1 2] [--profile 15]   (from the repo root: bench/sim.py would
-    shadow the sim package if this file were run as a script)
+    python bench/learners.py [--seeds 0 1 2] [--profile 15]
 
 The simulator's time is measured apart, so the learner's overhead per action shows on its own.
 """
@@ -12,8 +11,13 @@ import cProfile
 import dataclasses
 import pstats
 import resource
+import sys
 import time
 import tracemalloc
+from pathlib import Path
+
+if sys.path and Path(sys.path[0]).resolve() == Path(__file__).resolve().parent:
+    del sys.path[0]  # run as a script: bench/sim.py would shadow the sim package
 
 import numpy as np
 
