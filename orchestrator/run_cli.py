@@ -29,19 +29,12 @@ from workers.job import Job, JobResult, execute_job
 log = logging.getLogger("orch.run")
 
 
-def with_run_keys(columns: dict[str, list], job: Job) -> dict[str, list]:
-    """Every stored row carries the run id, the algorithm and the seed."""
-    n = len(next(iter(columns.values()), []))
-    return {"run_id": [job.run_id] * n, "algorithm": [job.algorithm] * n, "seed": [job.seed] * n, **columns}
-
-
 def store(out: Path, result: JobResult, job: Job, overwrite: bool, keep_exemplars: bool) -> None:
     output = result.output
     if keep_exemplars:
         results.write_parquet_atomically(out / "exemplars" / f"algorithm={job.algorithm}" / f"{job.run_id}.parquet",
                                          exemplar_table(output.actions, output.effects))
-    results.write_run(out, result.run_row, with_run_keys(output.evaluations, job), with_run_keys(output.episodes, job),
-                      overwrite=overwrite)
+    results.write_run(out, result.run_row, output.evaluations, output.episodes, overwrite=overwrite)
 
 
 @contextlib.contextmanager
@@ -114,6 +107,8 @@ def run_command(algorithm: str, seed: int, actions: int | None, out: Path, confi
                     pool = stack.enter_context(contextlib.closing(
                         ZenohTeacherPool(session, keys, job.run_id, simulator, sim.env_digest(simulator))))
                     started = stack.enter_context(start_teachers(pool, network, teachers, env_name, env_config))
+                    log.info("waiting for teachers %s (the first build of a set takes about a minute; it is cached after)",
+                             started.needed)
                     if not started.ready(teacher_wait):
                         raise click.ClickException(f"teachers not live after {teacher_wait:g} s: {started.describe()}")
                 with run_progress(f"{algorithm} seed {seed}", learner_config.actions) as progress:

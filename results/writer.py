@@ -32,13 +32,15 @@ def write_run(
 ) -> RunKey:
     """Store a finished (or failed) run, keyed by its run id.
 
+    Evaluations and episodes given as column dicts without run_id, algorithm and seed take the run row's.
     Raises RunExists if the run is already complete there and `overwrite` is false; a stored failed run
     is replaced, since a later attempt supersedes it. With `overwrite`, resubmitting a run is harmless.
     """
     root = Path(out_dir)
     runs = build_table("runs", [run_row])
     key = RunKey(runs["algorithm"][0].as_py(), runs["run_id"][0].as_py())
-    tables = {"evaluations": build_table("evaluations", evaluations), "episodes": build_table("episodes", episodes)}
+    tables = {table: build_table(table, _with_run_keys(data, run_row))
+              for table, data in (("evaluations", evaluations), ("episodes", episodes))}
     for table, data in tables.items():
         _check_rows_belong(table, data, runs)
     tables["runs"] = runs  # last: its file marks the run as present
@@ -47,6 +49,14 @@ def write_run(
     for table, data in tables.items():
         write_parquet_atomically(key.path(root, table), data.drop_columns([PARTITION_COLUMN]))
     return key
+
+
+def _with_run_keys(data: TableData, run_row: Mapping[str, Any]) -> TableData:
+    """Column dicts without the key columns get the run's: learners need not repeat them on every row."""
+    if not isinstance(data, Mapping) or any(column in data for column in _KEY_COLUMNS):
+        return data
+    n = len(next(iter(data.values()), []))
+    return {**{column: [run_row.get(column)] * n for column in _KEY_COLUMNS}, **data}
 
 
 def write_parquet_atomically(path: str | os.PathLike, table: pa.Table) -> None:
