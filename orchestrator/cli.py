@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import click
 
+from orchestrator.launch_cli import launch_command, status_command, worker_command
 from orchestrator.run_cli import run_command
 from orchestrator.sim_cli import sim_group
 from orchestrator.teacher_cli import teacher_command
@@ -19,7 +20,10 @@ def main() -> None:
     """
 
 
+main.add_command(launch_command)
 main.add_command(run_command)
+main.add_command(worker_command)
+main.add_command(status_command)
 main.add_command(sim_group)
 main.add_command(teacher_command)
 main.add_command(results_group)

@@ -61,7 +61,7 @@ def summary_command(result_dir: Path) -> None:
     table = summary(_open_with_runs(result_dir))
     if table.num_rows == 0:
         raise ResultsError(f"{result_dir} holds no evaluations of complete runs")
-    _print_table(table)
+    print_table(table)
 
 
 @results_group.command("query")
@@ -83,7 +83,7 @@ def query_command(result_dir: Path, sql: str, as_csv: bool, max_rows: int) -> No
     if as_csv:
         click.echo(_csv_text(table), nl=False)
     else:
-        _print_table(table, max_rows)
+        print_table(table, max_rows)
 
 
 @results_group.command("plot")
@@ -120,7 +120,7 @@ def _open_with_runs(result_dir: Path) -> results.ResultSet:
     return result_set
 
 
-def _print_table(table: pa.Table, max_rows: int | None = None) -> None:
+def print_table(table: pa.Table, max_rows: int | None = None) -> None:
     shown = table.slice(0, max_rows)
     view = Table(*table.column_names)
     for column, field in zip(view.columns, table.schema):

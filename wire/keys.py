@@ -40,6 +40,18 @@ class Keys:
     def progress(self, run_id: str) -> str:
         return f"{self.prefix}/progress/{run_id}"
 
+    def jobs_claim(self) -> str:
+        return f"{self.prefix}/jobs/claim"
+
+    def jobs_release(self) -> str:
+        return f"{self.prefix}/jobs/release"
+
+    def results_submit(self) -> str:
+        return f"{self.prefix}/results/submit"
+
+    def status(self) -> str:
+        return f"{self.prefix}/status"
+
     @staticmethod
     def last_chunk(key: str) -> str:
         return str(key).rsplit("/", 1)[-1]

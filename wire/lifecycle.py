@@ -5,10 +5,11 @@ and atexit runs too late, so the session is closed in a finally block as soon as
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import signal
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import zenoh
@@ -23,20 +24,26 @@ def setup_logging(verbose: bool = False) -> None:
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
 
 
-def serve_until_stopped(options: ZenohOptions, start: Callable[[zenoh.Session], Any], ready_message: str) -> None:
-    """Open a session, start the service on it, block until a signal, then undeclare and close."""
-    stop = threading.Event()
+@contextlib.contextmanager
+def stop_on_signals(stop: threading.Event) -> Iterator[threading.Event]:
+    """Set `stop` on SIGTERM or SIGINT for the duration, so the caller can close its session cleanly."""
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        with open_session(options) as session:
-            service = start(session)
-            try:
-                log.info(ready_message)
-                while not stop.wait(0.2):
-                    pass
-            finally:
-                service.close()
+        yield stop
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def serve_until_stopped(options: ZenohOptions, start: Callable[[zenoh.Session], Any], ready_message: str) -> None:
+    """Open a session, start the service on it, block until a signal, then undeclare and close."""
+    stop = threading.Event()
+    with stop_on_signals(stop), open_session(options) as session:
+        service = start(session)
+        try:
+            log.info(ready_message)
+            while not stop.wait(0.2):
+                pass
+        finally:
+            service.close()
     log.info("stopped")

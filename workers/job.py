@@ -21,6 +21,7 @@ import numpy as np
 
 from sim.noise import with_motor_noise
 from sim.protocol import Simulator
+from workers.algorithms import get_algorithm
 from workers.config import LearnerConfig
 from workers.learner import Progress
 from workers.run import RunOutput, run_learner
@@ -43,6 +44,26 @@ class Job:
         """Named by algorithm and seed, and a digest of the configs: a different config is a different run."""
         canonical = json.dumps([self.env_name, self.env_config, self.learner_config.to_dict()], sort_keys=True)
         return f"{self.algorithm}-seed{self.seed}-{hashlib.sha256(canonical.encode()).hexdigest()[:8]}"
+
+    def to_dict(self) -> dict:
+        return {"algorithm": self.algorithm, "seed": self.seed, "env_name": self.env_name, "env_config": self.env_config,
+                "learner_config": self.learner_config.to_dict(), "experiment": self.experiment}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Job":
+        """A job from the network: every field checked, a one-line ValueError naming the bad one."""
+        expected = {"algorithm": str, "seed": int, "env_name": str, "env_config": dict, "learner_config": dict, "experiment": str}
+        for name, kind in expected.items():
+            if not isinstance(data.get(name), kind) or isinstance(data.get(name), bool):
+                raise ValueError(f"job field {name!r} must be {kind.__name__}, got {data.get(name)!r:.80}")
+        unknown = sorted(set(data) - set(expected))
+        if unknown:
+            raise ValueError(f"job has an unknown field {unknown[0]!r}")
+        get_algorithm(data["algorithm"])
+        if data["seed"] < 0:
+            raise ValueError(f"job seed must be >= 0, got {data['seed']}")
+        return cls(data["algorithm"], data["seed"], data["env_name"], data["env_config"],
+                   LearnerConfig.from_dict(data["learner_config"]), data["experiment"])
 
 
 @dataclass(frozen=True)

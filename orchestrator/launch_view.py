@@ -1,0 +1,42 @@
+"""The launch's live view: runs done out of all, and one bar per running run with its latest error."""
+from __future__ import annotations
+
+import threading
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextColumn, TimeElapsedColumn
+
+from workers.messages import ProgressUpdate
+
+
+class LaunchView:
+    def __init__(self, total_runs: int, actions_per_run: int) -> None:
+        self._actions = actions_per_run
+        self._progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                  TextColumn("{task.fields[detail]}"), TimeElapsedColumn(), console=Console(stderr=True))
+        self._overall = self._progress.add_task("runs", total=total_runs, detail="")
+        self._runs: dict[str, TaskID] = {}
+        self._lock = threading.Lock()
+
+    def __enter__(self) -> "LaunchView":
+        self._progress.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._progress.stop()
+
+    def update(self, update: ProgressUpdate) -> None:
+        """Called from zenoh's subscriber thread with each worker's checkpoint."""
+        with self._lock:
+            task = self._runs.get(update.run_id)
+            if task is None:
+                task = self._progress.add_task(update.run_id, total=update.total or self._actions, detail="")
+                self._runs[update.run_id] = task
+            self._progress.update(task, completed=update.done, detail=f"error {update.error:.4f}  {update.worker}")
+
+    def refresh(self, counts: dict[str, int], running: dict[str, str], workers: list[str]) -> None:
+        with self._lock:
+            for run_id in [run_id for run_id in self._runs if run_id not in running]:
+                self._progress.remove_task(self._runs.pop(run_id))
+            detail = f"{counts['running']} running, {counts['queued']} queued, {counts['failed']} failed, {len(workers)} workers"
+            self._progress.update(self._overall, completed=counts["done"] + counts["failed"], detail=detail)

@@ -1,0 +1,163 @@
+"""`orch worker`: claim a job, run it, submit it, until the launch has no more work.
+
+A worker holds a liveliness token for as long as it lives: if it dies, the orchestrator sees the
+token vanish and gives the job to another worker. Results go back by an acknowledged query and
+are retried until the orchestrator confirms they are on disk.
+"""
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+import zenoh
+
+import sim
+from sim.client import RemoteSimulator, live_simulators
+from sim.protocol import Simulator
+from teachers.pool import ZenohTeacherPool
+from wire.codec import encode_message
+from wire.keys import Keys
+from wire.rpc import PeerError, request
+from workers.algorithms import get_algorithm
+from workers.job import Job, JobResult, execute_job
+from workers.messages import (CLAIM_DONE, CLAIM_JOB, ClaimReply, ClaimRequest, ProgressUpdate, ReleaseRequest,
+                              SubmitReply, SubmitRequest)
+
+log = logging.getLogger("orch.worker")
+
+
+class Stopped(Exception):
+    """Raised from the progress callback to abandon a run when the worker is asked to stop."""
+
+
+@dataclass(frozen=True)
+class WorkerSettings:
+    worker_id: str
+    host: str
+    local_simulator: bool = False
+    teacher_wait: float = 1800.0
+    demo_timeout: float = 2.0
+    query_timeout: float = 10.0
+    orchestrator_patience: float = 60.0
+    submit_tries: int = 20
+
+
+class Worker:
+    def __init__(self, session: zenoh.Session, keys: Keys, settings: WorkerSettings, stop: threading.Event) -> None:
+        self.session = session
+        self.keys = keys
+        self.settings = settings
+        self.stop = stop
+        self.completed = 0
+        self._remote: RemoteSimulator | None = None
+
+    def run(self) -> int:
+        """Work until the launch is done, the orchestrator is gone for too long, or stop is set."""
+        token = self.session.liveliness().declare_token(self.keys.alive("workers", self.settings.worker_id))
+        try:
+            self._wait_for_simulator()
+            unreachable_since = None
+            while not self.stop.is_set():
+                try:
+                    reply = request(self.session, self.keys.jobs_claim(), ClaimRequest(self.settings.worker_id, self.settings.host),
+                                    ClaimReply, self.settings.query_timeout)
+                    unreachable_since = None
+                except PeerError as exc:
+                    unreachable_since = unreachable_since or time.monotonic()
+                    if time.monotonic() - unreachable_since > self.settings.orchestrator_patience:
+                        log.error("orchestrator unreachable for %.0f s: %s", self.settings.orchestrator_patience, exc)
+                        break
+                    self.stop.wait(1.0)
+                    continue
+                if reply.status == CLAIM_DONE:
+                    break
+                if reply.status != CLAIM_JOB or reply.job is None:
+                    self.stop.wait(0.5)
+                    continue
+                self._work_on(reply)
+        finally:
+            token.undeclare()
+        return self.completed
+
+    def _wait_for_simulator(self) -> None:
+        """Claim nothing before a simulator is live: a job claimed without one would only be given back."""
+        while not self.settings.local_simulator and not self.stop.is_set() and not live_simulators(self.session, self.keys):
+            log.info("waiting for a live simulator under %s", self.keys.alive("sims"))
+            self.stop.wait(1.0)
+
+    def _work_on(self, reply: ClaimReply) -> None:
+        try:
+            job = Job.from_dict(reply.job)
+        except ValueError as exc:
+            log.error("refusing a malformed job: %s", exc)
+            return
+        log.info("running %s (attempt %d)", job.run_id, reply.attempt)
+        try:
+            result = self._execute(job, reply)
+        except Stopped:
+            log.info("stopped during %s; the orchestrator will re-queue it", job.run_id)
+            return
+        except (PeerError, ValueError) as exc:
+            log.error("%s failed: %s", job.run_id, exc)
+            self._release(job, str(exc))
+            return
+        self._submit(job, result)
+
+    def _release(self, job: Job, reason: str) -> None:
+        """Give the job back so that it is retried elsewhere rather than held forever."""
+        try:
+            request(self.session, self.keys.jobs_release(), ReleaseRequest(self.settings.worker_id, job.run_id, reason),
+                    SubmitReply, self.settings.query_timeout)
+        except PeerError as exc:
+            log.error("could not give %s back: %s", job.run_id, exc)
+
+    def _execute(self, job: Job, reply: ClaimReply) -> JobResult:
+        simulator = self._simulator(job)
+        publisher = self.session.declare_publisher(self.keys.progress(job.run_id))
+        pool = None
+        try:
+            if get_algorithm(job.algorithm).needs_teachers:
+                pool = ZenohTeacherPool(self.session, self.keys, job.run_id, simulator, sim.env_digest(simulator),
+                                        self.settings.demo_timeout)
+                wanted = reply.teachers or 1
+                if not pool.wait_for(wanted, self.settings.teacher_wait):
+                    raise PeerError(f"teachers {wanted} not live after {self.settings.teacher_wait:g} s")
+
+            def progress(done: int, total: int, error: float) -> None:
+                if self.stop.is_set():
+                    raise Stopped()
+                publisher.put(encode_message(ProgressUpdate(job.run_id, self.settings.worker_id, done, total, error)))
+
+            return execute_job(job, simulator, pool, progress, attempts=reply.attempt)
+        finally:
+            if pool is not None:
+                pool.close()
+            publisher.undeclare()
+
+    def _simulator(self, job: Job) -> Simulator:
+        """The job's environment, in-process or a live `orch sim` running the same config."""
+        if self.settings.local_simulator:
+            return sim.make(job.env_name, **job.env_config)
+        if self._remote is None:
+            self._remote = RemoteSimulator(self.session, self.keys, timeout=self.settings.query_timeout)
+        if self._remote.env_id != job.env_name or self._remote.config_dict() != job.env_config:
+            raise ValueError(f"the live simulator runs {self._remote.env_id} with another config than {job.run_id} asks for")
+        return self._remote
+
+    def _submit(self, job: Job, result: JobResult) -> None:
+        row = {key: value.timestamp() if hasattr(value, "timestamp") else value for key, value in result.run_row.items()}
+        message = SubmitRequest(self.settings.worker_id, row, result.output.evaluations, result.output.episodes)
+        for attempt in range(1, self.settings.submit_tries + 1):
+            try:
+                reply = request(self.session, self.keys.results_submit(), message, SubmitReply, self.settings.query_timeout)
+                if reply.stored and reply.run_id == job.run_id:
+                    self.completed += 1
+                    log.info("%s stored (final error %.4f)", job.run_id, result.output.final_error)
+                    return
+            except PeerError as exc:
+                log.warning("submitting %s failed (try %d): %s", job.run_id, attempt, exc)
+            if self.stop.wait(min(2.0 ** attempt * 0.1, 5.0)):
+                break
+        log.error("gave up submitting %s; the orchestrator will re-queue it", job.run_id)
