@@ -74,7 +74,7 @@ def run_command(algorithm: str, seed: int, actions: int | None, out: Path, confi
     """Run one learner and add the run to a Parquet results folder.
 
     Without --connect the simulator runs in this process. With --connect it is a running `orch sim`
-    (or `orch launch`) on that zenoh network. The SGIM learners need teachers: by default the
+    (or `orch launch`) on that zenoh network, and its environment is used. The SGIM learners need teachers: by default the
     paper's two are started as separate processes (and stopped afterwards), or reused if they
     are already live on the network.
 
@@ -93,8 +93,10 @@ def run_command(algorithm: str, seed: int, actions: int | None, out: Path, confi
         learner_config = LearnerConfig.from_dict(config_values)
     except (UnknownAlgorithm, ConfigError) as exc:
         raise click.UsageError(str(exc)) from None
+    remote = bool(zenoh.connect or zenoh.listen or zenoh.config_file)
+    if chosen.needs_teachers and teachers == "live" and not remote:
+        raise click.UsageError("--teachers live needs --connect to a network where teachers run")
     try:
-        remote = bool(zenoh.connect or zenoh.listen or zenoh.config_file)
         with connected(zenoh, remote, chosen.needs_teachers) as (session, network):
             keys = Keys(network.experiment)
             simulator = RemoteSimulator(session, keys) if remote else build_env(env_name, env_config)
