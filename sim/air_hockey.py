@@ -14,7 +14,7 @@ import numpy as np
 from sim.air_hockey_config import AirHockeyConfig
 from sim.mallet import mallet_path
 from sim.puck_flight import Segment, TableGeometry, positions_at
-from sim.spaces import Box
+from sim.spaces import Box, InvalidInput
 
 BATCH_CHUNK = 256
 
@@ -75,7 +75,9 @@ class AirHockeyEnv:
 
     def trajectory(self, action: np.ndarray) -> Trajectory:
         """The mallet and puck paths of one action, the puck sampled on the contact grid and at bounces."""
-        action = self.action_space.check_batch(action, "action")[:1]
+        action = self.action_space.check_batch(action, "action")
+        if action.shape[0] != 1:
+            raise InvalidInput(f"trajectory takes one action, got {action.shape[0]}")
         mx, my, _, _ = mallet_path(action, self._times, self.config)
         outcome = dict(self._simulate(action)).get(0) or _Strike(math.nan, [], self._free.segments, self.config.horizon)
         bounces = [seg[0] for seg in outcome.segments if seg[0] <= outcome.end_time]

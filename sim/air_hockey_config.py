@@ -32,7 +32,7 @@ class AirHockeyConfig:
             if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in numbers):
                 raise ConfigError(f"air-hockey config: {field.name} must be finite numbers, got {value!r}")
         self._check(self.puck_radius > 0 and self.mallet_radius > 0, "puck_radius and mallet_radius must be > 0")
-        self._check(self.key_positions >= 2 and int(self.key_positions) == self.key_positions, "key_positions must be an integer >= 2")
+        self._check(isinstance(self.key_positions, int) and self.key_positions >= 2, "key_positions must be an integer >= 2")
         self._check(self.sigma > 0, "sigma must be > 0")
         self._check(self.min_increment > 0 and self.increment_span >= 0, "min_increment must be > 0 and increment_span >= 0")
         self._check(
@@ -42,7 +42,7 @@ class AirHockeyConfig:
         self._check(0 < self.contact_step <= 0.01, "contact_step must be in (0, 0.01]")
         self._check(self.horizon > 1, "horizon must be > 1 (the mallet moves during [0, 1])")
         self._check(self.motor_noise >= 0, "motor_noise must be >= 0")
-        self._check(self.max_bounces >= 1, "max_bounces must be >= 1")
+        self._check(isinstance(self.max_bounces, int) and self.max_bounces >= 1, "max_bounces must be an integer >= 1")
         self._check(len(self.puck_start) == 2 and len(self.puck_velocity) == 2, "puck_start and puck_velocity are (x, y) pairs")
         self._check(len(self.obstacle) == 4, "obstacle is (x0, x1, y0, y1)")
         x0, x1, y0, y1 = self.obstacle

@@ -37,8 +37,11 @@ class RemoteSimulator:
         info = request(session, keys.sim_info(self.instance), None, SimInfo, timeout)
         self.env_id = info.env_id
         self._config = info.config
-        self.action_space = Box(tuple(info.action_low), tuple(info.action_high))
-        self.effect_space = Box(tuple(info.effect_low), tuple(info.effect_high))
+        try:
+            self.action_space = Box(tuple(info.action_low), tuple(info.action_high))
+            self.effect_space = Box(tuple(info.effect_low), tuple(info.effect_high))
+        except ValueError as exc:  # the description is data from the network too
+            raise PeerError(f"simulator {self.instance} described invalid spaces: {exc}") from None
         self.context = np.asarray(info.context, dtype=np.float64)
 
     def config_dict(self) -> dict:

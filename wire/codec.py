@@ -17,6 +17,7 @@ import numpy as np
 
 ARRAY_EXT = 1
 MAX_PAYLOAD_BYTES = 64 * 1024 * 1024
+MAX_ITEMS = 2_000_000  # per msgpack array or map: bounds what a small payload can expand to
 ALLOWED_DTYPES = frozenset({"<f8", "<f4", "<i8", "<i4", "|u1", "|b1"})
 
 M = TypeVar("M")
@@ -28,7 +29,7 @@ class DecodeError(ValueError):
 
 def _encode_default(value: Any) -> Any:
     if isinstance(value, np.ndarray):
-        array = np.ascontiguousarray(value)
+        array = np.ascontiguousarray(value).reshape(value.shape)  # ascontiguousarray makes 0-d arrays 1-d
         dtype = array.dtype.newbyteorder("<") if array.dtype.byteorder == ">" else array.dtype
         array = array.astype(dtype, copy=False)
         if dtype.str not in ALLOWED_DTYPES:
@@ -68,7 +69,8 @@ def unpack(payload: bytes) -> Any:
     if len(payload) > MAX_PAYLOAD_BYTES:
         raise DecodeError(f"payload of {len(payload)} bytes is over the {MAX_PAYLOAD_BYTES}-byte limit")
     try:
-        return msgpack.unpackb(payload, raw=False, strict_map_key=True, ext_hook=_decode_ext)
+        return msgpack.unpackb(payload, raw=False, strict_map_key=True, ext_hook=_decode_ext,
+                               max_array_len=MAX_ITEMS, max_map_len=MAX_ITEMS)
     except DecodeError:
         raise
     except Exception as exc:  # msgpack raises a zoo of types on garbage; all mean the same to us
