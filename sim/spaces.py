@@ -71,7 +71,7 @@ class Box:
             row = int(np.argmin(inside))
             raise InvalidInput(
                 f"{what} row {row} is outside the bounds [{min(self.low)}, {max(self.high)}]: "
-                f"{np.array2string(array[row], precision=3)}"
+                f"{np.array2string(array[row], precision=3, max_line_width=100_000)}"
             )
         return array
 

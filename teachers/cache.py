@@ -37,6 +37,11 @@ def _checksum(actions: np.ndarray, effects: np.ndarray) -> str:
     return hashlib.sha256(actions.astype("<f8").tobytes() + effects.astype("<f8").tobytes()).hexdigest()
 
 
+def _bins_key(bins: Bins) -> bytes:
+    """As floats, so that Bins(-1, 0.5) and Bins(-1.0, 0.5), which are equal, share a cache entry."""
+    return f"{float(bins.low)!r},{float(bins.high)!r},{float(bins.width)!r}".encode()
+
+
 def save(demo_set: DemoSet, path: Path) -> None:
     """Atomic, so a teacher killed while caching leaves either the old file or the new one."""
     table = exemplar_table(demo_set.actions, demo_set.effects)
@@ -45,7 +50,7 @@ def save(demo_set: DemoSet, path: Path) -> None:
         b"env_id": demo_set.env_id.encode(),
         b"env_digest": demo_set.env_digest.encode(),
         b"seed": str(demo_set.seed).encode(),
-        b"bins": f"{demo_set.bins.low!r},{demo_set.bins.high!r},{demo_set.bins.width!r}".encode(),
+        b"bins": _bins_key(demo_set.bins),
         b"context": ",".join(repr(float(v)) for v in demo_set.context).encode(),
         b"checksum": _checksum(demo_set.actions, demo_set.effects).encode(),
     }
@@ -60,7 +65,7 @@ def load(path: Path, simulator: Simulator, env_digest: str, seed: int, bins: Bin
         raise InvalidDemoSet(f"{path} is not a readable Parquet file: {exc}") from None
     meta = table.schema.metadata or {}
     expected = {b"orch.format": FORMAT, b"env_id": simulator.env_id.encode(), b"env_digest": env_digest.encode(),
-                b"seed": str(seed).encode(), b"bins": f"{bins.low!r},{bins.high!r},{bins.width!r}".encode()}
+                b"seed": str(seed).encode(), b"bins": _bins_key(bins)}
     for key, value in expected.items():
         if meta.get(key) != value:
             raise InvalidDemoSet(f"{path}: {key.decode()} is {meta.get(key)!r}, expected {value!r}")

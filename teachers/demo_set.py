@@ -52,7 +52,7 @@ class DemoSet:
                 raise InvalidDemoSet(f"demonstration {int(np.argmax(bad))} has a non-finite {what}")
         simulator.action_space.check_batch(self.actions, "demonstration actions")
         index = self.bins.index(self.effects[:, 0])
-        if (index < 0).any() or np.unique(index).size != n:
+        if (index < 0).any() or n != self.bins.count or np.unique(index).size != n:
             raise InvalidDemoSet(f"demonstrations must hold one effect per bin of [{self.bins.low}, {self.bins.high}]")
         reproduced = simulator.execute(self.actions)
         wrong = ~(reproduced == self.effects).all(axis=1)
@@ -77,6 +77,8 @@ def build_demo_set(
     if exemplars is None:
         exemplars = _learner_exemplars(simulator, streams[0], learner_actions)
     actions, effects = exemplars
+    if np.isnan(effects).any(axis=1).all():
+        raise InvalidDemoSet("the exemplars hold no action that produced an effect: nothing to build demonstrations from")
     fill = first_per_bin(bins, actions, effects)
     if not fill.filled.all():
         log.info("%d of %d bins empty after the exemplars; searching", int((~fill.filled).sum()), bins.count)

@@ -77,6 +77,9 @@ class ZenohTeacherPool:
             raise ValueError(f"reply claims to come from {reply.teacher!r}")
         if reply.env_id != self._simulator.env_id or reply.env_digest != self._env_digest:
             raise ValueError(f"demonstration of another environment ({reply.env_id} {reply.env_digest})")
+        shapes = (np.shape(reply.action), np.shape(reply.effect))
+        if shapes != ((self._simulator.action_space.dim,), (self._simulator.effect_space.dim,)):
+            raise ValueError(f"demonstration action and effect have shapes {shapes[0]} and {shapes[1]}")
         action = self._simulator.action_space.check_batch(reply.action, "demonstration action")[0]
         effect = self._simulator.effect_space.check_batch(reply.effect, "demonstration effect")[0]
         if reply.context.shape != np.shape(self._simulator.context) or not np.isfinite(reply.context).all():

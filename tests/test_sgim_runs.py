@@ -120,3 +120,22 @@ def test_same_seed_and_pool_give_the_same_run(algorithm: str) -> None:
 def test_social_algorithms_without_teachers_say_so_in_one_line(algorithm: str) -> None:
     with pytest.raises(MissingTeachers, match=f"^algorithm '{algorithm}' learns from teachers: pass a teacher pool$"):
         run_learner(algorithm, 0, PlanarArm(), CONFIG)
+
+
+
+class SilentT2Pool(InProcessTeacherPool):
+    """t1 answers; t2 is alive but never does."""
+
+    def request_demo(self, name: str, request_number: int) -> Demonstration | None:
+        return None if name == "t2" else super().request_demo(name, request_number)
+
+
+def test_a_teacher_that_never_answers_leaves_the_initiation_phase_and_loses_preference() -> None:
+    """Its failed requests count as no progress, so SelectStrategy does not stay uniform forever."""
+    teachers = SilentT2Pool()
+    for seed, name in enumerate(("t1", "t2")):
+        teachers.join(name, demonstrations(name), seed)
+    output = run_learner("sgim-im", 4, PlanarArm(), CONFIG, teachers=teachers)
+    late = output.episodes["probabilities"][-50:]
+    assert all(p["t2"] < 1 / 3 for p in late)
+    assert all(p["t2"] == pytest.approx(min(p.values())) for p in late)

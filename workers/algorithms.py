@@ -65,8 +65,8 @@ def run_sgim_im(learner: Learner, teachers: TeacherPool) -> None:
     """Choose each episode's strategy by recent progress per cost [paper algorithms 2.1 and 3.2].
 
     The strategies are re-read at every episode: autonomous plus one per live teacher, and a
-    teacher that rejoins keeps its progress history. A teacher that fails to answer gives way to
-    an autonomous episode, whose progress counts as autonomous.
+    teacher that rejoins keeps its progress history. A teacher that fails to answer scores no
+    progress and gives way to an autonomous episode, whose progress counts as autonomous.
     """
     config = learner.config
     progress: dict[str, list[float]] = defaultdict(list)
@@ -78,6 +78,8 @@ def run_sgim_im(learner: Learner, teachers: TeacherPool) -> None:
         chosen = labels[int(learner.streams.strategy.choice(len(labels), p=p))]
         gained = None if chosen == AUTONOMOUS else social_episode(learner, teachers, chosen, probabilities)
         if gained is None:
+            if chosen != AUTONOMOUS:  # a teacher that gave nothing brought no progress: it must not stay untried
+                progress[chosen].append(0.0)
             chosen, gained = AUTONOMOUS, autonomous_episode(learner, probabilities)
         progress[chosen].append(gained)
 
