@@ -90,11 +90,21 @@ def run_launch(plan: LaunchPlan, out: Path, network: ZenohOptions, pools: Pools,
                     view.refresh(queue.counts(), queue.running(), coordinator.alive("workers"))
                     time.sleep(0.25)
                 view.refresh(queue.counts(), queue.running(), coordinator.alive("workers"))
+            _let_workers_hear_done(coordinator)
         finally:
             supervisor.stop_all()
             coordinator.close()
     _record_failures(out, queue)
     return queue
+
+
+def _let_workers_hear_done(coordinator: Coordinator, grace: float = 3.0) -> None:
+    """An idle worker learns that no work is left only from its next claim (every 0.5 s): keep answering
+    "done" until every worker token is gone, or for `grace` seconds, so that external workers exit at once
+    instead of waiting out their patience for a router that closed under them."""
+    deadline = time.monotonic() + grace
+    while coordinator.alive("workers") and time.monotonic() < deadline:
+        time.sleep(0.05)
 
 
 def _start_children(supervisor: Supervisor, plan: LaunchPlan, pools: Pools, endpoint: str, coordinator: Coordinator) -> None:

@@ -1,7 +1,9 @@
 """`orch launch`, `orch worker` and `orch status`: the distributed comparison and the processes that join it."""
 from __future__ import annotations
 
+import dataclasses
 import os
+import signal
 import socket
 import threading
 from pathlib import Path
@@ -18,7 +20,7 @@ from wire.keys import Keys, check_name
 from wire.lifecycle import setup_logging, stop_on_signals
 from wire.rpc import PeerError, request
 from wire.session import SessionError, ZenohOptions, open_session
-from workers.algorithms import UnknownAlgorithm, algorithm_names, get_algorithm
+from workers.algorithms import UnknownAlgorithm, get_algorithm
 from workers.config import ConfigError, LearnerConfig
 from workers.messages import StatusReply
 from workers.worker import Worker, WorkerSettings
@@ -26,18 +28,24 @@ from workers.worker import Worker, WorkerSettings
 
 def parse_seeds(text: str) -> tuple[int, ...]:
     """"10" means seeds 0..9; "3-5,8" lists them."""
+    seeds: list[int] = []
     try:
         if text.isdigit():
-            return tuple(range(int(text)))
-        seeds: list[int] = []
-        for part in text.split(","):
-            low, _, high = part.partition("-")
-            seeds.extend(range(int(low), int(high or low) + 1))
+            seeds = list(range(int(text)))
+        else:
+            for part in text.split(","):
+                low, _, high = part.partition("-")
+                seeds.extend(range(int(low), int(high or low) + 1))
     except ValueError:
         raise click.BadParameter(f"{text!r} is not a count (10) or a list of seeds (0-4,7)", param_hint="--seeds") from None
     if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
-        raise click.BadParameter(f"{text!r} must name distinct seeds >= 0", param_hint="--seeds")
+        raise click.BadParameter(f"{text!r} must name at least one seed, all distinct and >= 0", param_hint="--seeds")
     return tuple(seeds)
+
+
+def _interrupt(_signum: int, _frame: object) -> None:
+    """SIGTERM takes Ctrl-C's path, so that the launch stops its children instead of orphaning them."""
+    raise KeyboardInterrupt
 
 
 @click.command("launch")
@@ -73,8 +81,12 @@ def launch_command(out: Path, seeds: str, algorithms: str, actions: int | None, 
     setup_logging(verbose)
     try:
         names = tuple(name.strip() for name in algorithms.split(",") if name.strip())
+        if not names:
+            raise click.BadParameter("name at least one algorithm", param_hint="--algorithms")
         for name in names:
             get_algorithm(name)
+            if names.count(name) > 1:
+                raise click.BadParameter(f"{name!r} is listed twice", param_hint="--algorithms")
         values = load_json_object(config_file, "--config") | ({"actions": actions} if actions else {})
         learner_config = LearnerConfig.from_dict(values)
     except (UnknownAlgorithm, ConfigError) as exc:
@@ -82,12 +94,15 @@ def launch_command(out: Path, seeds: str, algorithms: str, actions: int | None, 
     env = build_env(env_name, env_config)
     env_args = ("--env", env_name) + (("--env-config", str(Path(env_config).resolve())) if env_config else ())
     plan = LaunchPlan(names, parse_seeds(seeds), env.env_id, env.config_dict(), learner_config, zenoh.experiment)
+    previous_sigterm = signal.signal(signal.SIGTERM, _interrupt)
     try:
         queue = run_launch(plan, out, zenoh, Pools(workers, simulators, local_simulator, env_args), max_attempts)
     except KeyboardInterrupt:
         raise click.ClickException(f"interrupted; the runs stored in {out} are kept, and the same command resumes") from None
     except (SessionError, results.ResultsError) as exc:
         raise click.ClickException(str(exc)) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous_sigterm)
     counts = queue.counts()
     skipped = len(plan.jobs()) - len(queue.jobs)
     click.echo(f"{counts['done']} runs stored, {counts['failed']} failed, {skipped} already complete -> {out}")
@@ -126,7 +141,7 @@ def worker_command(worker_id: str | None, local_simulator: bool, teacher_wait: f
 def status_command(timeout: float, zenoh: ZenohOptions) -> None:
     """What a running launch is doing: runs done, running and queued; workers, teachers and simulators."""
     try:
-        with open_session(zenoh) as session:
+        with open_session(dataclasses.replace(zenoh, connect_timeout_ms=int(timeout * 1000))) as session:
             status = request(session, Keys(zenoh.experiment).status(), None, StatusReply, timeout)
     except (SessionError, PeerError) as exc:
         raise click.ClickException(f"no launch answered for experiment {zenoh.experiment!r}: {exc}") from None

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import time
 
 import numpy as np
 import zenoh
@@ -28,12 +29,13 @@ class RemoteSimulator:
     all simulators are deterministic, so the results do not change.
     """
 
-    def __init__(self, session: zenoh.Session, keys: Keys, instance: str | None = None, timeout: float = 10.0) -> None:
+    def __init__(self, session: zenoh.Session, keys: Keys, instance: str | None = None, timeout: float = 10.0,
+                 discover_timeout: float = 0.0) -> None:
         self._session = session
         self._keys = keys
         self._timeout = timeout
         self._pinned = instance is not None
-        self.instance = instance or self._discover(exclude=None)
+        self.instance = instance or self._discover(exclude=None, wait=discover_timeout)
         info = request(session, keys.sim_info(self.instance), None, SimInfo, timeout)
         self.env_id = info.env_id
         self._config = info.config
@@ -80,8 +82,13 @@ class RemoteSimulator:
             raise PeerError(f"simulator {instance} runs a different environment; refusing to switch to it")
         self.instance = instance
 
-    def _discover(self, exclude: str | None) -> str:
-        names = [name for name in live_simulators(self._session, self._keys) if name != exclude]
-        if not names:
-            raise PeerError(f"no live simulator under {self._keys.alive('sims')} (start one with `orch sim`)")
-        return names[0]
+    def _discover(self, exclude: str | None, wait: float = 0.0) -> str:
+        """The first live simulator other than `exclude`, waiting up to `wait` seconds for one to appear."""
+        deadline = time.monotonic() + wait
+        while True:
+            names = [name for name in live_simulators(self._session, self._keys) if name != exclude]
+            if names:
+                return names[0]
+            if time.monotonic() >= deadline:
+                raise PeerError(f"no live simulator under {self._keys.alive('sims')} (start one with `orch sim`)")
+            time.sleep(0.2)

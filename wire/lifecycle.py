@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import os
 import signal
 import threading
 from collections.abc import Callable, Iterator
@@ -14,6 +15,7 @@ from typing import Any
 
 import zenoh
 
+from wire.processes import PARENT_ENV
 from wire.session import ZenohOptions, open_session
 
 log = logging.getLogger("orch")
@@ -24,10 +26,21 @@ def setup_logging(verbose: bool = False) -> None:
     logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
 
 
+def _watch_parent(stop: threading.Event, parent: int) -> None:
+    """A child in its own session is not signalled when its parent dies, but it is re-parented."""
+    while not stop.wait(0.5):
+        if os.getppid() != parent:
+            log.warning("parent process %d is gone; stopping", parent)
+            stop.set()
+
+
 @contextlib.contextmanager
 def stop_on_signals(stop: threading.Event) -> Iterator[threading.Event]:
-    """Set `stop` on SIGTERM or SIGINT for the duration, so the caller can close its session cleanly."""
+    """Set `stop` on SIGTERM or SIGINT for the duration, or when the orch process that started us dies."""
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
+    parent = os.environ.get(PARENT_ENV, "")
+    if parent.isdigit():
+        threading.Thread(target=_watch_parent, args=(stop, int(parent)), daemon=True).start()
     try:
         yield stop
     finally:

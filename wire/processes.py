@@ -10,12 +10,16 @@ from collections.abc import Sequence
 
 import zenoh
 
+PARENT_ENV = "ORCH_PARENT_PID"
+"""Set for children we start: they stop when this parent dies, even by SIGKILL (see wire.lifecycle)."""
+
 
 def spawn_orch(args: Sequence[str], log_path: str | None = None) -> subprocess.Popen:
     """Start `orch ARGS` in a new session so it can be stopped as a group, without inheriting a zenoh session."""
     out = open(log_path, "ab") if log_path else subprocess.DEVNULL
     try:
         return subprocess.Popen([sys.executable, "-m", "orchestrator", *args], stdin=subprocess.DEVNULL,
+                                env={**os.environ, PARENT_ENV: str(os.getpid())},
                                 stdout=out, stderr=subprocess.STDOUT if log_path else subprocess.DEVNULL,
                                 start_new_session=True)
     finally:

@@ -44,6 +44,10 @@ def serve(session: zenoh.Session, key: str, request_kind: type[Req] | None, hand
         except Exception as exc:  # a bug must not take the service down with it
             log.exception("handler for %s failed", key)
             _reply_error(query, f"internal error: {type(exc).__name__}: {exc}")
+        finally:
+            # Finalize now: a log record holding the exception (hence this frame) would keep the query open,
+            # and the caller would wait for its timeout after the reply.
+            query.drop()
 
     return session.declare_queryable(key, on_query)
 

@@ -73,8 +73,8 @@ class JobResult:
 
 
 def execute_job(job: Job, simulator: Simulator, teachers: TeacherPool | None = None,
-                progress: Progress | None = None, attempts: int = 1) -> JobResult:
-    """Run the job's learner and describe the run for the `runs` table."""
+                progress: Progress | None = None, attempts: int = 1, worker: str | None = None) -> JobResult:
+    """Run the job's learner and describe the run for the `runs` table; `worker` names who ran it."""
     started = datetime.now(timezone.utc)
     clock = time.perf_counter()
     noise = np.random.default_rng(np.random.SeedSequence([job.seed, 1]))
@@ -89,7 +89,7 @@ def execute_job(job: Job, simulator: Simulator, teachers: TeacherPool | None = N
         "learner_config": job.learner_config.to_dict(),
         "status": "complete",
         "attempts": attempts,
-        "worker": f"{socket.gethostname()}-{os.getpid()}",
+        "worker": worker or f"{socket.gethostname()}-{os.getpid()}",
         "host": socket.gethostname(),
         "started_at": started,
         "finished_at": datetime.now(timezone.utc),

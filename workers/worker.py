@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import zenoh
 
 import sim
-from sim.client import RemoteSimulator, live_simulators
+from sim.client import RemoteSimulator
 from sim.protocol import Simulator
 from teachers.pool import ZenohTeacherPool
 from wire.codec import encode_message
@@ -38,6 +38,7 @@ class WorkerSettings:
     host: str
     local_simulator: bool = False
     teacher_wait: float = 1800.0
+    simulator_wait: float = 60.0
     demo_timeout: float = 2.0
     query_timeout: float = 10.0
     orchestrator_patience: float = 60.0
@@ -57,7 +58,6 @@ class Worker:
         """Work until the launch is done, the orchestrator is gone for too long, or stop is set."""
         token = self.session.liveliness().declare_token(self.keys.alive("workers", self.settings.worker_id))
         try:
-            self._wait_for_simulator()
             unreachable_since = None
             while not self.stop.is_set():
                 try:
@@ -81,21 +81,22 @@ class Worker:
             token.undeclare()
         return self.completed
 
-    def _wait_for_simulator(self) -> None:
-        """Claim nothing before a simulator is live: a job claimed without one would only be given back."""
-        while not self.settings.local_simulator and not self.stop.is_set() and not live_simulators(self.session, self.keys):
-            log.info("waiting for a live simulator under %s", self.keys.alive("sims"))
-            self.stop.wait(1.0)
-
     def _work_on(self, reply: ClaimReply) -> None:
         try:
             job = Job.from_dict(reply.job)
         except ValueError as exc:
             log.error("refusing a malformed job: %s", exc)
             return
+        try:
+            simulator = self._simulator(job)
+        except PeerError as exc:
+            log.error("%s; this worker stops (start `orch sim`, or run workers with --local-simulator)", exc)
+            self._release(job, str(exc))
+            self.stop.set()
+            return
         log.info("running %s (attempt %d)", job.run_id, reply.attempt)
         try:
-            result = self._execute(job, reply)
+            result = self._execute(job, reply, simulator)
         except Stopped:
             log.info("stopped during %s; the orchestrator will re-queue it", job.run_id)
             return
@@ -113,8 +114,7 @@ class Worker:
         except PeerError as exc:
             log.error("could not give %s back: %s", job.run_id, exc)
 
-    def _execute(self, job: Job, reply: ClaimReply) -> JobResult:
-        simulator = self._simulator(job)
+    def _execute(self, job: Job, reply: ClaimReply, simulator: Simulator) -> JobResult:
         publisher = self.session.declare_publisher(self.keys.progress(job.run_id))
         pool = None
         try:
@@ -130,7 +130,7 @@ class Worker:
                     raise Stopped()
                 publisher.put(encode_message(ProgressUpdate(job.run_id, self.settings.worker_id, done, total, error)))
 
-            return execute_job(job, simulator, pool, progress, attempts=reply.attempt)
+            return execute_job(job, simulator, pool, progress, attempts=reply.attempt, worker=self.settings.worker_id)
         finally:
             if pool is not None:
                 pool.close()
@@ -141,7 +141,8 @@ class Worker:
         if self.settings.local_simulator:
             return sim.make(job.env_name, **job.env_config)
         if self._remote is None:
-            self._remote = RemoteSimulator(self.session, self.keys, timeout=self.settings.query_timeout)
+            self._remote = RemoteSimulator(self.session, self.keys, timeout=self.settings.query_timeout,
+                                           discover_timeout=self.settings.simulator_wait)
         if self._remote.env_id != job.env_name or self._remote.config_dict() != job.env_config:
             raise ValueError(f"the live simulator runs {self._remote.env_id} with another config than {job.run_id} asks for")
         return self._remote
