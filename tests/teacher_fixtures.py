@@ -149,8 +149,8 @@ def episode_rows(columns: dict[str, list]) -> list[dict]:
     return [dict(zip(columns, values)) for values in zip(*columns.values())]
 
 
-def pids_with(text: str) -> list[int]:
-    """Pids of processes (other than this one) whose command line contains text."""
+def pids_with(*texts: str) -> list[int]:
+    """Pids of processes (other than this one) whose command line contains every one of texts."""
     found = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit() or int(entry.name) == os.getpid():
@@ -159,7 +159,7 @@ def pids_with(text: str) -> list[int]:
             cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
         except OSError:
             continue
-        if text in cmdline:
+        if all(text in cmdline for text in texts):
             found.append(int(entry.name))
     return found
 

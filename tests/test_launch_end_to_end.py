@@ -23,6 +23,7 @@ from wire.keys import Keys
 from wire.processes import stop_process
 from wire.rpc import PeerError, request
 from wire.session import ZenohOptions, free_tcp_endpoint, open_session
+from teacher_fixtures import pids_with
 from workers.messages import StatusReply
 
 pytest_plugins = ["teacher_fixtures"]
@@ -94,18 +95,8 @@ def orch(*args: str, timeout: float = 60.0, env: dict[str, str] | None = None) -
 
 
 def orch_processes_of(experiment: str) -> list[int]:
-    """Pids of live processes whose command line names the experiment (zombies have an empty cmdline)."""
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
-            continue
-        try:
-            cmdline = (entry / "cmdline").read_bytes()
-        except OSError:
-            continue
-        if experiment.encode() in cmdline and b"orchestrator" in cmdline:
-            pids.append(int(entry.name))
-    return pids
+    """Pids of live orch processes whose command line names the experiment (zombies have an empty cmdline)."""
+    return pids_with("orchestrator", experiment)
 
 
 def kill_leftovers(experiment: str) -> list[int]:
