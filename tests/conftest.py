@@ -21,6 +21,8 @@ from wire.keys import Keys
 from wire.processes import spawn_orch, stop_process
 from wire.session import SessionError, ZenohOptions, free_tcp_endpoint, open_session
 
+pytest.register_assert_rewrite("teacher_fixtures")  # imported by test modules as well as loaded as a plugin
+
 CONNECT_TIMEOUT = 30.0  # a busy 2-core machine can take several seconds to start an orch process
 _LOGS = pytest.StashKey[list[tuple[str, Path]]]()
 
