@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import os
 import socket
+from collections.abc import Callable
 
 import click
 
@@ -22,7 +23,8 @@ def build_env(env_name: str, env_config: str | None) -> sim.Simulator:
         raise click.UsageError(str(exc)) from None
 
 
-def env_options(command):
+def env_options(command: Callable) -> Callable:
+    """--env and --env-config, shared by every command that builds an environment."""
     command = click.option("--env-config", type=click.Path(dir_okay=False), default=None,
                            help="JSON object of environment config overrides, e.g. {\"motor_noise\": 0.01}.")(command)
     return click.option("--env", "env_name", default="air-hockey-v1", show_default=True,
