@@ -23,6 +23,7 @@ from wire.keys import Keys
 from wire.processes import stop_process
 from wire.rpc import PeerError, request
 from wire.session import ZenohOptions, free_tcp_endpoint, open_session
+from sim.client import live_simulators
 from teacher_fixtures import pids_with
 from workers.messages import StatusReply
 
@@ -311,6 +312,26 @@ def test_external_workers_do_the_work_of_a_launch_without_local_workers(
     assert sorted(counts) == sorted(runs["worker"].to_pylist().count(name) for name in ("ext-1", "ext-2"))
     assert sum(counts) == 4
     assert not list((out / "logs" / experiment).glob("worker-*.log")), "--workers 0 starts no local worker"
+
+
+def test_a_worker_facing_a_simulator_of_another_config_gives_its_job_back_and_stops(
+        tmp_path: Path, endpoint: str, experiment: str, keys: Keys, launcher, orch_process, connect_client) -> None:
+    """Never a crash: the job is released (it counts as an attempt) and the worker exits cleanly."""
+    out = tmp_path / "out"
+    other_config = tmp_path / "sigma.json"
+    other_config.write_text('{"sigma": 50}')
+    launched = launcher(out, endpoint, experiment, "--algorithms", "random", "--seeds", "1", "--actions", "1000",
+                        "--workers", "0", "--simulators", "0", "--max-attempts", "1")
+    session = wait_for_launch(connect_client, keys, launched)
+    orch_process(["sim", "--connect", endpoint, "--experiment", experiment, "--env-config", str(other_config)])
+    wait_for(lambda: live_simulators(session, keys, timeout=0.5), 30.0, "the odd simulator live")
+    worker = orch_process(["worker", "--connect", endpoint, "--experiment", experiment, "--id", "odd"])
+    assert worker.wait(30.0) == 0
+    assert launched.wait() == 0, launched.stderr[-5000:]
+    runs = results.open(out).runs
+    assert runs["status"].to_pylist() == ["failed"]
+    log = next(path for path in tmp_path.glob("orch-*.log") if "another config" in path.read_text())
+    assert "Traceback" not in log.read_text()
 
 
 def test_a_worker_killed_mid_job_has_its_job_rerun_elsewhere_and_status_shows_it(

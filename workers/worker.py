@@ -89,7 +89,7 @@ class Worker:
             return
         try:
             simulator = self._simulator(job)
-        except PeerError as exc:
+        except (PeerError, ValueError) as exc:
             log.error("%s; this worker stops (start `orch sim`, or run workers with --local-simulator)", exc)
             self._release(job, str(exc))
             self.stop.set()
@@ -161,4 +161,5 @@ class Worker:
                 log.warning("submitting %s failed (try %d): %s", job.run_id, attempt, exc)
             if self.stop.wait(min(2.0 ** attempt * 0.1, 5.0)):
                 break
-        log.error("gave up submitting %s; the orchestrator will re-queue it", job.run_id)
+        log.error("gave up submitting %s; giving it back", job.run_id)
+        self._release(job, "the submission was never acknowledged")
