@@ -18,7 +18,7 @@ from orchestrator.coordinator import Coordinator
 from orchestrator.launch_view import LaunchView
 from orchestrator.queue import JobQueue
 from orchestrator.supervisor import Supervisor
-from teachers.paper import PAPER_TEACHERS
+from teachers.paper import PAPER_TEACHERS, teacher_args
 from wire.keys import Keys
 from wire.session import DEFAULT_ENDPOINT, ZenohOptions, open_session
 from workers.algorithms import get_algorithm
@@ -116,8 +116,7 @@ def _start_children(supervisor: Supervisor, plan: LaunchPlan, pools: Pools, endp
     time.sleep(0.5)  # let teachers already on the network show their tokens before deciding to start ours
     for name in plan.teachers:
         if name not in coordinator.alive("teachers"):
-            low, high = PAPER_TEACHERS[name]
-            supervisor.start(name, ["teacher", *flags, *env, "--name", name, "--range", str(low), str(high)])
+            supervisor.start(name, [*teacher_args(name), *flags, *env])
     for index in range(pools.workers):
         worker = ["worker", *flags, "--id", f"{plan.experiment}-w{index}"] + (["--local-simulator"] if pools.local_simulator else [])
         supervisor.start(f"worker-{index}", worker)

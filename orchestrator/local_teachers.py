@@ -9,7 +9,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from teachers.paper import PAPER_TEACHERS
+from teachers.paper import PAPER_TEACHERS, teacher_args
 from teachers.pool import ZenohTeacherPool
 from wire.processes import spawn_orch, stop_process
 from wire.session import ZenohOptions
@@ -65,11 +65,10 @@ def start_teachers(pool: ZenohTeacherPool, network: ZenohOptions, mode: str, env
         flags += ["--env-config", env_config]
     with tempfile.TemporaryDirectory(prefix="orch-teachers-") as log_dir:
         try:
-            for name, (low, high) in PAPER_TEACHERS.items():
+            for name in PAPER_TEACHERS:
                 if name not in live:
                     started.logs[name] = Path(log_dir) / f"{name}.log"
-                    started.processes[name] = spawn_orch(["teacher", "--name", name, "--range", str(low), str(high), *flags],
-                                                         str(started.logs[name]))
+                    started.processes[name] = spawn_orch([*teacher_args(name), *flags], str(started.logs[name]))
             yield started
         finally:
             for process in started.processes.values():
