@@ -91,8 +91,8 @@ class Waits:
 class ZenohResources:
     """A live `orch sim` (or the environment in-process) and the live teachers, on one session.
 
-    The runs of one worker share one simulator per environment config and step on it in lock-step
-    (sim/lockstep.py): each gets a member of its own, which the worker closes when the run ends.
+    A worker's runs share one simulator per environment config and step on it in lock-step (`lock_step`,
+    sim/lockstep.py); the worker closes these resources when it ends. `orch run` takes a `simulator`.
     """
 
     def __init__(
@@ -111,16 +111,24 @@ class ZenohResources:
         self._lock = threading.Lock()
         self._steps: dict[str, LockStep] = {}
 
-    def simulator(self, job: Job, preferred: Sequence[str] = ()) -> LockStepMember:
-        """The job's environment, shared in lock-step by the runs of this worker that use the same one:
-        in-process, or a live `orch sim`, those named in `preferred` (the launch's own) first."""
+    def lock_step(self, job: Job, preferred: Sequence[str] = ()) -> LockStep:
+        """The job's environment, shared in lock-step by the runs of this worker that use the same one."""
         key = json.dumps([job.env_name, job.env_config], sort_keys=True)
         with self._lock:
             if key not in self._steps:
-                self._steps[key] = LockStep(self._shared_simulator(job, preferred))
-            return self._steps[key].member()
+                self._steps[key] = LockStep(self.simulator(job, preferred))
+            return self._steps[key]
 
-    def _shared_simulator(self, job: Job, preferred: Sequence[str]) -> Simulator:
+    def close(self) -> None:
+        """End the lock-steps' threads, once no run is left."""
+        with self._lock:
+            steps, self._steps = list(self._steps.values()), {}
+        for step in steps:
+            step.close()
+
+    def simulator(self, job: Job, preferred: Sequence[str] = ()) -> Simulator:
+        """The job's environment in-process, or a live `orch sim`, those named in `preferred` (the launch's
+        own) first."""
         if self._local_simulator:
             return sim.make(job.env_name, **job.env_config)
         return RemoteSimulator(
@@ -134,11 +142,8 @@ class ZenohResources:
         )
 
     @contextlib.contextmanager
-    def teachers(
-        self, job: Job, simulator: LockStepMember, wanted: list[str] | int = 1
-    ) -> Iterator[TeacherPool | None]:
-        """Wait for the wanted teachers (names the launch gave, or a count) before the run starts; while
-        the run asks one for a demonstration, the other runs step without it."""
+    def teachers(self, job: Job, simulator: Simulator, wanted: list[str] | int = 1) -> Iterator[TeacherPool | None]:
+        """Wait for the wanted teachers (names the launch gave, or a count) before the run starts."""
         if not get_algorithm(job.algorithm).needs_teachers:
             yield None
             return
@@ -156,7 +161,7 @@ class ZenohResources:
         try:
             if not self._wait_for(pool, wanted):
                 raise PeerError(f"teachers {wanted} not live after {self._waits.teachers:g} s")
-            yield _AwayWhileAsking(pool, simulator)
+            yield pool
         finally:
             pool.close()
 
@@ -171,8 +176,8 @@ class ZenohResources:
         return False
 
 
-class _AwayWhileAsking:
-    """A teacher pool whose requests mark the run's lock-step member away: a demonstration is one query,
+class AwayWhileAsking:
+    """A teacher pool whose requests are the run's errands off its lock-step: a demonstration is one query,
     and the other runs of the worker need not wait for it."""
 
     def __init__(self, pool: TeacherPool, member: LockStepMember) -> None:
@@ -187,5 +192,4 @@ class _AwayWhileAsking:
         return self._pool.live_teachers()
 
     def request_demo(self, name: str, request_number: int) -> Demonstration | None:
-        with self._member.away():
-            return self._pool.request_demo(name, request_number)
+        return self._member.away(lambda: self._pool.request_demo(name, request_number))

@@ -39,7 +39,8 @@ from orchestrator.contract import (
 )
 from orchestrator.jobs import Job, JobResult, execute_job
 from orchestrator.lifecycle import process_session
-from orchestrator.resources import Waits, ZenohResources
+from orchestrator.resources import AwayWhileAsking, Waits, ZenohResources
+from sim.lockstep import LockStep, LockStepMember
 from sim.protocol import Simulator
 from wire.codec import MAX_OBJECTS, DecodeError, decode_message, encode_message
 from wire.keys import Keys
@@ -114,6 +115,7 @@ class Worker:
             for thread in others:
                 thread.join()
         finally:
+            self.resources.close()
             token.undeclare()
         if self._refused is not None:
             raise self._refused
@@ -175,7 +177,7 @@ class Worker:
     def _run_and_submit(self, job: Job, reply: ClaimReply, progress: JobProgress) -> None:
         try:
             with progress.waiting():
-                simulator = self.resources.simulator(job, reply.simulators)
+                step = self.resources.lock_step(job, reply.simulators)
         except (PeerError, ValueError) as exc:
             log.error("%s; this worker stops (start `orch sim`, or run workers with --local-simulator)", exc)
             self._release(reply.lease, str(exc))
@@ -183,8 +185,7 @@ class Worker:
             return
         log.info("running %s (attempt %d)", job.run_id, reply.attempt)
         try:
-            with simulator:  # leaves the lock-step however the run ends
-                result = self._execute(job, reply, simulator, progress)
+            result = self._execute(job, reply, step, progress)
         except Stopped:
             log.info("stopped during %s; giving it back, uncharged", job.run_id)
             self._release(reply.lease, "its worker was stopped", stopped=True)
@@ -213,7 +214,7 @@ class Worker:
         if not replies:
             log.error("could not give a job back: %s", errors[0] if errors else "no reply")
 
-    def _execute(self, job: Job, reply: ClaimReply, simulator: Simulator, progress: JobProgress) -> JobResult:
+    def _execute(self, job: Job, reply: ClaimReply, step: LockStep, progress: JobProgress) -> JobResult:
         def checkpoint(done: int, total: int, error: float) -> None:
             if self.stop.is_set():
                 raise Stopped()
@@ -221,12 +222,16 @@ class Worker:
 
         with contextlib.ExitStack() as stack:
             with progress.waiting():
-                pool = stack.enter_context(self.resources.teachers(job, simulator, reply.teachers or 1))
+                pool = stack.enter_context(self.resources.teachers(job, step.simulator, reply.teachers or 1))
             if self.stop.is_set():
                 raise Stopped()
-            return execute_job(
-                job, StopOnRequest(simulator, self.stop), pool, checkpoint, reply.attempt, self.settings.name
-            )
+
+            def learn(member: LockStepMember) -> JobResult:
+                teachers = None if pool is None else AwayWhileAsking(pool, member)
+                simulator = StopOnRequest(member, self.stop)
+                return execute_job(job, simulator, teachers, checkpoint, reply.attempt, self.settings.name)
+
+            return step.run(learn)
 
     def _submit(self, job: Job, claim: ClaimReply, result: JobResult) -> None:
         """Submit until the launch that handed out the job stores or refuses the run, the launch is unreachable

@@ -12,7 +12,7 @@ import sim
 from learners.config import LearnerConfig
 from orchestrator.jobs import Job, JobResult, execute_job
 from orchestrator.resources import InProcessResources
-from sim.lockstep import LockStep
+from sim.lockstep import LockStep, LockStepMember
 
 CONFIG = LearnerConfig(actions=600, eval_every=200)
 JOBS = [("random", 1), ("sagg-riac", 2), ("sagg-riac", 5), ("sgim-d", 3), ("sgim-im", 4)]
@@ -67,17 +67,26 @@ def test_runs_in_lock_step_equal_runs_alone(orch_cache: PaperSets) -> None:
     together: dict[tuple[str, int], JobResult] = {}
 
     def run(algorithm: str, seed: int) -> None:
-        with step.member() as member:
-            together[algorithm, seed] = _run(_job(algorithm, seed), member, resources)
+        together[algorithm, seed] = step.run(lambda member: _run(_job(algorithm, seed), member, resources))
 
     threads = [threading.Thread(target=run, args=key) for key in JOBS]
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join(timeout=120)
+    step.close()
     assert set(together) == set(alone)
     assert all(_same(together[key], alone[key]) for key in JOBS)
     assert counting.calls == step.calls < solo_calls / 3  # one call carried several runs' batches
+
+
+def _in_threads(*targets) -> None:
+    threads = [threading.Thread(target=target) for target in targets]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=30)
+    assert not any(thread.is_alive() for thread in threads)
 
 
 def test_a_failing_run_leaves_and_a_simulator_error_reaches_every_waiting_run() -> None:
@@ -85,26 +94,26 @@ def test_a_failing_run_leaves_and_a_simulator_error_reaches_every_waiting_run() 
     step = LockStep(env)
     outcomes: list[str] = []
 
-    def steady() -> None:
-        with step.member() as member:
-            for _ in range(50):
-                member.execute(np.zeros((3, 3)))
-            outcomes.append("done")
-
-    def failing() -> None:
-        with step.member() as member:
+    def steady(member: LockStepMember) -> str:
+        for _ in range(50):
             member.execute(np.zeros((3, 3)))
-            try:
-                member.execute(np.full((1, 3), 5.0))  # outside the bounds: refused before it joins a step
-            except sim.InvalidInput:
-                outcomes.append("refused")
+        return "done"
 
-    threads = [threading.Thread(target=steady), threading.Thread(target=failing)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join(timeout=30)
+    def failing(member: LockStepMember) -> str:
+        member.execute(np.zeros((3, 3)))
+        member.execute(np.full((1, 3), 5.0))  # outside the bounds: refused before it joins a step
+        return "not refused"
+
+    def outcome_of(work) -> None:
+        try:
+            outcomes.append(step.run(work))
+        except sim.InvalidInput:
+            outcomes.append("refused")
+
+    _in_threads(lambda: outcome_of(steady), lambda: outcome_of(failing))
     assert sorted(outcomes) == ["done", "refused"]
+    assert step.calls >= 50
+    step.close()
 
     class Broken(Counting):
         def execute(self, actions: np.ndarray) -> np.ndarray:
@@ -114,43 +123,51 @@ def test_a_failing_run_leaves_and_a_simulator_error_reaches_every_waiting_run() 
     errors: list[str] = []
 
     def doomed() -> None:
-        with broken.member() as member, pytest.raises(RuntimeError, match="simulator gone"):
-            member.execute(np.zeros((2, 3)))
+        with pytest.raises(RuntimeError, match="simulator gone"):
+            broken.run(lambda member: member.execute(np.zeros((2, 3))))
         errors.append("raised")
 
-    threads = [threading.Thread(target=doomed) for _ in range(3)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join(timeout=30)
+    _in_threads(doomed, doomed, doomed)
     assert errors == ["raised"] * 3
+    broken.close()
 
 
-def test_a_member_away_holds_no_one_up() -> None:
+def test_a_run_away_on_an_errand_holds_no_one_up_and_hears_how_it_went() -> None:
     step = LockStep(sim.make("planar-arm-v1"))
     asked, answered = threading.Event(), threading.Event()
+    errand_threads: list[str] = []
     steps_meanwhile: list[int] = []
 
-    def asking() -> None:
-        with step.member() as member:
-            member.execute(np.zeros((1, 3)))
-            with member.away():
-                asked.set()
-                answered.wait(timeout=30)  # a slow teacher
-            member.execute(np.zeros((1, 3)))
+    def slow_teacher() -> str:
+        errand_threads.append(threading.current_thread().name)
+        asked.set()
+        answered.wait(timeout=30)
+        return "demonstration"
 
-    def stepping() -> None:
-        with step.member() as member:
-            member.execute(np.zeros((1, 3)))
-            asked.wait(timeout=30)
-            for _ in range(20):
-                member.execute(np.zeros((1, 3)))
-            steps_meanwhile.append(step.calls)
-            answered.set()
+    def failing_teacher() -> str:
+        raise TimeoutError("no demonstration")
 
-    threads = [threading.Thread(target=asking), threading.Thread(target=stepping)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join(timeout=30)
+    def asking(member: LockStepMember) -> list[str]:
+        member.execute(np.zeros((1, 3)))
+        heard = [member.away(slow_teacher)]
+        try:
+            member.away(failing_teacher)
+        except TimeoutError as exc:
+            heard.append(str(exc))
+        member.execute(np.zeros((1, 3)))
+        return heard
+
+    def stepping(member: LockStepMember) -> None:
+        member.execute(np.zeros((1, 3)))
+        asked.wait(timeout=30)
+        for _ in range(20):
+            member.execute(np.zeros((1, 3)))
+        steps_meanwhile.append(step.calls)
+        answered.set()
+
+    heard: list[list[str]] = []
+    _in_threads(lambda: heard.append(step.run(asking)), lambda: step.run(stepping))
+    step.close()
+    assert heard == [["demonstration", "no demonstration"]]
+    assert errand_threads and errand_threads[0] != "lockstep"  # the caller's thread, not the step's
     assert steps_meanwhile and steps_meanwhile[0] >= 20
