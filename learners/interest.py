@@ -122,7 +122,8 @@ def _window_interests(members: np.ndarray, competences: np.ndarray, zeta: int) -
     half = np.minimum(rank_from_newest[:, :1], zeta) // 2  # column 0 holds the row's member count
     newer = members & (rank_from_newest <= half)
     older = members & (rank_from_newest > half) & (rank_from_newest <= 2 * half)
-    return np.abs(older @ competences - newer @ competences) / zeta
+    # Sums in numpy's fixed order: a matrix product goes to BLAS, whose kernels add in an order of the CPU's.
+    return np.abs(np.where(older, competences, 0.0).sum(axis=1) - np.where(newer, competences, 0.0).sum(axis=1)) / zeta
 
 
 @dataclass(eq=False, slots=True)

@@ -81,7 +81,7 @@ class AirHockeyEnv:
         config = self.config
         for start in range(0, actions.shape[0], BATCH_CHUNK):
             chunk = actions[start : start + BATCH_CHUNK]
-            rows, key_x, key_y, key_t, shifted = kernel.shifted_exponents(
+            rows, key_x, key_y, key_t, weights = kernel.mallet_weights(
                 chunk,
                 self._times,
                 config.key_positions,
@@ -97,7 +97,7 @@ class AirHockeyEnv:
                 key_x,
                 key_y,
                 key_t,
-                np.exp(shifted),  # numpy's exp, as the reference takes it (see sim.air_hockey_kernel)
+                weights,
                 self._times,
                 self._free_grid,
                 self._strikable,

@@ -2,10 +2,10 @@
 
 The plain implementation (sim/air_hockey.py, sim/mallet.py, sim/puck_flight.py) stays the reference;
 this is the same arithmetic, operation for operation, without numpy's per-call cost on small batches.
-Two functions would not round alike if compiled, so they are not: the mallet weights' exponentials
-are taken by numpy between the two compiled passes (numpy's vectorised exp rounds differently from
-libm's), and the strike and corner normals use `py_hypot`, CPython's math.hypot algorithm, instead of
-libm's hypot. tests/sim/test_kernel.py checks the equality on random actions, strikes and other configs.
+Both take the mallet weights' exponentials with libm's exp (math.exp here, sim.libm there: numpy's own
+vectorised exp rounds differently on some CPUs), and the strike and corner normals use `py_hypot`,
+CPython's math.hypot algorithm, instead of libm's hypot, which rounds differently.
+tests/sim/test_kernel.py checks the equality on random actions, strikes and other configs.
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ def _may_touch(actions: np.ndarray, row: int, keys: int, puck_box: np.ndarray, r
 
 
 @numba.njit(cache=True)
-def shifted_exponents(
+def mallet_weights(
     actions: np.ndarray,
     times: np.ndarray,
     keys: int,
@@ -96,8 +96,8 @@ def shifted_exponents(
     puck_box: np.ndarray,
     reach: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """For the actions that may touch the puck: their rows, key x, y, times (M, K), and the exponents
-    −σ(t − t_i)² less their maximum over keys (M, K, T). numpy takes exp of the last; `simulate` does the rest.
+    """For the actions that may touch the puck: their rows, key x, y, times (M, K), and the mallet weights
+    exp(−σ(t − t_i)² less its maximum over keys) (M, K, T). `simulate` does the rest.
     """
     n, steps = actions.shape[0], times.shape[0]
     rows = np.empty(n, dtype=np.int64)
@@ -110,7 +110,7 @@ def shifted_exponents(
     key_x = np.empty((m, keys))
     key_y = np.empty((m, keys))
     key_t = np.empty((m, keys))
-    shifted = np.empty((m, keys, steps))
+    weights = np.empty((m, keys, steps))
     for c in range(m):
         row = rows[c]
         elapsed = 0.0
@@ -125,12 +125,12 @@ def shifted_exponents(
             for i in range(keys):
                 offset = times[j] - key_t[c, i]
                 exponent = -sigma * offset * offset
-                shifted[c, i, j] = exponent
+                weights[c, i, j] = exponent
                 if i == 0 or exponent > top:
                     top = exponent
             for i in range(keys):
-                shifted[c, i, j] = shifted[c, i, j] - top
-    return rows, key_x, key_y, key_t, shifted
+                weights[c, i, j] = math.exp(weights[c, i, j] - top)
+    return rows, key_x, key_y, key_t, weights
 
 
 @numba.njit(cache=True)

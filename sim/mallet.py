@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim import libm
 from sim.air_hockey_config import AirHockeyConfig
 
 
@@ -36,7 +37,7 @@ def mallet_path(actions: np.ndarray, times: np.ndarray, config: AirHockeyConfig)
     top = exponents[0]
     for e in exponents[1:]:
         top = np.maximum(top, e)
-    weights = [np.exp(e - top) for e in exponents]
+    weights = [libm.exp(e - top) for e in exponents]
     total = weights[0]
     for w in weights[1:]:
         total = total + w

@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
+from sim import libm
 from sim.errors import ConfigError
 from sim.spaces import Box
 
@@ -57,7 +58,10 @@ class PlanarArm:
         actions = self.action_space.check_batch(actions, "actions")
         self.calls += 1
         angles = np.cumsum(actions * np.pi, axis=1)
-        hand = np.stack([np.cos(angles) @ self._lengths, np.sin(angles) @ self._lengths], axis=1)
+        # libm's cos and sin, and sums in numpy's fixed order rather than BLAS's: alike on every CPU
+        hand = np.stack(
+            [(libm.cos(angles) * self._lengths).sum(axis=1), (libm.sin(angles) * self._lengths).sum(axis=1)], axis=1
+        )
         effects = hand[:, : self.effect_space.dim].copy()
         effects[hand[:, 1] < 0] = np.nan
         return effects

@@ -20,10 +20,10 @@ from orchestrator.jobs import Job, execute_job
 from orchestrator.resources import InProcessResources
 
 GOLDEN = {
-    # Updated with the adaptive exploration step (learners/exploration.py) and the config fields it brought:
-    # every run id changes (the learner config has new fields), SAGG-RIAC's and SGIM's episodes change
-    # (they refine below the old schedule's floor), and the teachers' sets change (they are built from a
-    # SAGG-RIAC run). Random's evaluations and episodes are as before.
+    # Updated when runs stopped depending on the CPU (sim/libm.py): the mallet's exponentials are libm's
+    # everywhere, where numpy used its own AVX-512 exp on CPUs that have it, and the interest map's window
+    # sums no longer go through BLAS. These are the digests on any CPU now; the old ones were those of an
+    # AVX-512 machine. Random's are unchanged: its runs almost never strike the puck.
     "random": (
         "random-seed3-0156f0f9",
         "69285ca74ed8f860b9f25dc8db44bb173f7f520e37be59560ea2293e261d9d97",
@@ -31,18 +31,18 @@ GOLDEN = {
     ),
     "sagg-riac": (
         "sagg-riac-seed3-0156f0f9",
-        "b2df439bf1f28691eb2550887bbee487ce2c49542d9e4969f4a332d5044da395",
-        "455b82d24c430983799f4176bb552341574e68564d25758e3e213d7fa63777a0",
+        "554334e25f8d2f774d54b3f8d8a83d3b98385247ca86fb8ad8398be21ed4626e",
+        "190dca43fd10a264999e31cf7cf764efe3193322bff95eee03995d2f5902d6ac",
     ),
     "sgim-d": (
         "sgim-d-seed3-0156f0f9",
-        "d4ce04a6cf69e51c15c33f81092c2890b96ae18b5b416a275b292bb6e27f45f1",
-        "0963aa7423011ff263e8848c37abd7bfe8fa5b2df8a0642917ceb912b59567be",
+        "b3315e824cc997b3eb4e684f7034216cc40a490d98e6d2c32e523e1807002457",
+        "bcac333e3885fa7385142536cea5feb7e92b98e60001223543e011cb49b47706",
     ),
     "sgim-im": (
         "sgim-im-seed3-0156f0f9",
-        "2b1cb51a31bf5002df187aa3502ecb13d1c1b30e312b73ee899656eb11a1c0d2",
-        "d18e6c48f476a62ddb1fd3cd172800a9e347bfceab61de718b3fd2d44ad2abf9",
+        "22c95eea8d294d51978b0961aa0ffe27de9019273a790442a89b80649c2127cd",
+        "64bb4f56993c2f605cff7e46b33ad1ec60fb8dba68d7502314a89073586e45a3",
     ),
 }
 
