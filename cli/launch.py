@@ -160,7 +160,11 @@ def slurm_options(command: Callable) -> Callable:
     help="Local worker processes (0: only workers that join from elsewhere).",
 )
 @click.option(
-    "--simulators", default=1, show_default=True, type=click.IntRange(min=0), help="Local `orch sim` processes."
+    "--simulators",
+    default=None,
+    type=click.IntRange(min=0),
+    help="Local `orch sim` processes.  [default: one per local worker, at least 1: a simulator serves one "
+    "query at a time, and workers sharing one wait for each other's batches]",
 )
 @click.option(
     "--local-simulator",
@@ -207,7 +211,7 @@ def launch_command(
     actions: int | None,
     config_file: str | None,
     workers: int,
-    simulators: int,
+    simulators: int | None,
     local_simulator: bool,
     runs_per_worker: int,
     max_attempts: int,
@@ -261,7 +265,7 @@ def launch_command(
     settings = LaunchSettings(
         zenoh,
         workers,
-        simulators,
+        max(1, workers) if simulators is None else simulators,
         local_simulator,
         max_attempts,
         no_worker_patience,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -30,6 +31,8 @@ from teachers.pool import ZenohTeacherPool
 from teachers.sets import demonstrations, load_demo_set
 from wire.keys import Keys
 from wire.rpc import PeerError
+
+log = logging.getLogger("orch.worker")
 
 
 class Resources(Protocol):
@@ -116,7 +119,10 @@ class ZenohResources:
         key = json.dumps([job.env_name, job.env_config], sort_keys=True)
         with self._lock:
             if key not in self._steps:
-                self._steps[key] = LockStep(self.simulator(job, preferred))
+                simulator = self.simulator(job, preferred)
+                where = f"simulator {simulator.instance}" if isinstance(simulator, RemoteSimulator) else "in-process"
+                log.info("runs of %s step together, %s", job.env_name, where)
+                self._steps[key] = LockStep(simulator)
             return self._steps[key]
 
     def close(self) -> None:

@@ -206,6 +206,24 @@ def test_a_small_launch_completes_stores_every_run_and_prints_the_summary(comple
     assert not orch_processes_of(completed.experiment), "the launch left orch processes behind"
 
 
+def test_the_default_pool_has_a_simulator_per_local_worker(completed: CompletedLaunch) -> None:
+    """One simulator answers one query at a time: workers sharing one would queue behind each other's batches.
+    Which worker prefers which is the coordinator's rotation (test_coordinator.py)."""
+    logs = completed.out / "logs" / completed.experiment
+    assert len(list(logs.glob("worker-*.log"))) == 2
+    sims = {f"{completed.experiment}-sim-{i}" for i in range(2)}
+    for i in range(2):
+        served = (logs / f"sim-{i}.log").read_text()
+        assert f"simulator {completed.experiment}-sim-{i} serving air-hockey-v1" in served
+    used = [
+        line.rsplit("simulator ", 1)[1]
+        for log in logs.glob("worker-*.log")
+        for line in log.read_text().splitlines()
+        if "runs of air-hockey-v1 step together" in line
+    ]
+    assert used and set(used) <= sims, used
+
+
 def test_each_launched_run_equals_orch_run_bit_for_bit(completed: CompletedLaunch, tmp_path: Path) -> None:
     assert completed.returncode == 0, completed.stderr[-5000:]
     launched = results.open(completed.out)
