@@ -94,13 +94,15 @@ INJECT = Path(__file__).parent / "inject"
 LAUNCH_TIMEOUT = 90.0
 
 
-def launch_args(out: Path, endpoint: str, experiment: str, algorithms: str, actions: int, *more: str) -> list[str]:
-    """`orch launch` of a small plan: 2 seeds, a checkpoint every 100 actions."""
+def launch_args(
+    out: Path, endpoint: str, experiment: str, algorithms: str, actions: int, *more: str, seeds: int = 2
+) -> list[str]:
+    """`orch launch` of a small plan: `seeds` seeds, a checkpoint every 100 actions."""
     config = out.parent / f"{out.name}-config.json"
     config.write_text('{"eval_every": 100}')
     return [
         "launch", "-o", str(out), "--listen", endpoint, "--experiment", experiment, "--algorithms", algorithms,
-        "--seeds", "2", "--actions", str(actions), "--config", str(config), *more,
+        "--seeds", str(seeds), "--actions", str(actions), "--config", str(config), *more,
     ]  # fmt: skip
 
 

@@ -31,22 +31,23 @@ pytestmark = pytest.mark.slow
 def test_a_poison_job_fails_after_its_attempts_and_the_pool_lives_on(
     orch_process, endpoint: str, experiment: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """One worker of four slots and four jobs, two of them poison. A crash of a worker holding several jobs
-    cannot tell which was at fault, so each of them runs alone from then on, that try uncharged; each poison
-    job fails after 3 crashes charged to it, and the healthy jobs that shared its worker are stored."""
+    """One worker of four slots and four jobs, one of them poison. A crash of a worker holding several jobs
+    cannot tell which was at fault, so each of them runs alone from then on, that try uncharged; the poison
+    job fails after 3 crashes charged to it, and the healthy jobs that shared its worker are stored. (One poison
+    job keeps the crashes within the pool's restart burst: a second would wait ~30 s for the budget to refill.)"""
     folder = tmp_path / "faults"
     folder.mkdir()
     monkeypatch.setenv("PYTHONPATH", str(INJECT))
     monkeypatch.setenv("ORCH_TEST_FAULTS", str(folder))
     monkeypatch.setenv("ORCH_TEST_CRASH_SEEDS", "1")
     out = tmp_path / "out"
-    args = launch_args(out, endpoint, experiment, "random,sagg-riac", 300, "--workers", "1", "--local-simulator")
+    args = launch_args(out, endpoint, experiment, "random", 300, "--workers", "1", "--local-simulator", seeds=4)
     launch = orch_process([*args, "--max-attempts", "3", "--runs-per-worker", "4"])
     assert wait_exit(launch, log_of(tmp_path, 0)) == 0, log_of(tmp_path, 0).read_text()[-3000:]
     runs = results.open(out).runs
     status = dict(zip(runs["run_id"].to_pylist(), runs["status"].to_pylist()))
     tries = dict(zip(runs["run_id"].to_pylist(), runs["attempts"].to_pylist()))
-    assert sorted(status.values()) == ["complete", "complete", "failed", "failed"]
+    assert sorted(status.values()) == ["complete", "complete", "complete", "failed"]
     poison = [run_id for run_id in status if "-seed1-" in run_id]
     assert all(status[run_id] == "failed" for run_id in poison)
     text = log_of(tmp_path, 0).read_text()
@@ -54,8 +55,8 @@ def test_a_poison_job_fails_after_its_attempts_and_the_pool_lives_on(
     charged = {run_id: tries[run_id] - sum(run_id in line for line in shared_losses) for run_id in poison}
     assert charged == {run_id: 3 for run_id in poison}, (tries, shared_losses)
     crashes = len(list(folder.glob("crashed-*")))
-    assert crashes == 6 + len(shared_losses), "three crashes charged to each poison job, and those it shared"
-    assert "2 runs stored, 2 failed" in text
+    assert crashes == 3 + len(shared_losses), "three crashes charged to the poison job, and those it shared"
+    assert "3 runs stored, 1 failed" in text
 
 
 def test_a_launch_with_work_left_and_no_live_worker_says_so_and_exits_non_zero(
