@@ -1,5 +1,6 @@
 """The paper's full protocol through `orch launch`, timed side by side: the defaults (simulators behind
-zenoh), the simulators in-process (`--local-simulator`), and one worker against two.
+zenoh, one per worker), one simulator shared by the two workers, the simulators in-process
+(`--local-simulator`), and one worker against two.
 
     python bench/launch.py [--seeds 10] [--actions 10000] [--repeats 3] [--runs-per-worker N ...]
 
@@ -78,6 +79,7 @@ def main() -> None:
     args = parser.parse_args()
     cases = {
         "defaults (simulator behind zenoh), 2 workers": [],
+        "one simulator for 2 workers": ["--simulators", "1"],
         "in-process simulators, 2 workers": ["--local-simulator"],
         "defaults, 1 worker": ["--workers", "1"],
     }
