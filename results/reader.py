@@ -13,9 +13,9 @@ import base64
 import os
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
-import duckdb
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -31,6 +31,9 @@ from results.schema import (
     schema_of,
 )
 from results.variants import VARIANT_COLUMN, variant_table
+
+if TYPE_CHECKING:
+    import duckdb
 
 _ARROW_SCHEMA_KEY = "ARROW:schema"
 """Where pyarrow stores a file's exact Arrow schema; other writers leave it out."""
@@ -90,7 +93,7 @@ class ResultSet:
                 present = set(self._duckdb().sql(f"SELECT * FROM {view} LIMIT 0").columns)
                 stored = [field for field in schema if field.name in present]
                 data = self._duckdb().sql(f"SELECT {_column_list(stored)} FROM {view}").to_arrow_table()
-            except duckdb.Error as exc:  # a file removed or replaced by something else since it was checked
+            except _duckdb_module().Error as exc:  # a file removed or replaced by something else since it was checked
                 raise ResultsError(f"reading results: {first_line(exc)}") from None
             for field in schema:  # columns added by a later schema version than every file's read as nulls
                 if field.name not in data.column_names:
@@ -122,7 +125,7 @@ class ResultSet:
         try:
             relation = connection.sql(sql, params=parameters)
             return relation.to_arrow_table() if relation is not None else pa.table({})
-        except duckdb.Error as exc:
+        except _duckdb_module().Error as exc:
             raise ResultsError(f"SQL error: {first_line(exc)}") from None
 
     def kept(self, sql: str, parameters: Mapping[str, Any] | None, tables: Iterable[str]) -> pa.Table:
@@ -194,9 +197,17 @@ def as_result_set(source: ResultSource) -> ResultSet:
     return source if isinstance(source, ResultSet) else open_results(source)
 
 
+def _duckdb_module() -> ModuleType:
+    """DuckDB, imported on first use: it takes 0.1 s, and workers, teachers and simulators, which write or check
+    single files, never need it."""
+    import duckdb
+
+    return duckdb
+
+
 def duckdb_connection() -> duckdb.DuckDBPyConnection:
     """An in-memory DuckDB connection that draws no progress bar: the CLI prints tables, not bars."""
-    connection = duckdb.connect()
+    connection = _duckdb_module().connect()
     connection.execute("SET enable_progress_bar = false")
     return connection
 
@@ -212,7 +223,7 @@ def check_files(files: Sequence[str], table: str) -> None:
     connection = duckdb_connection()
     try:
         groups = connection.execute(_STORED_SCHEMAS, {"files": list(files)}).fetchall()
-    except duckdb.Error as exc:
+    except _duckdb_module().Error as exc:
         for file in files:  # find the culprit and say what is wrong with it
             read_file(Path(file), table, columns=[])
         raise ResultsError(f"cannot read the {table} files: {first_line(exc)}") from None

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim import air_hockey_kernel as kernel
 from sim.air_hockey_config import AirHockeyConfig
 from sim.mallet import mallet_path
 from sim.puck_flight import Segment, TableGeometry, positions_at
@@ -76,6 +75,10 @@ class AirHockeyEnv:
 
     def execute(self, actions: np.ndarray) -> np.ndarray:
         """Effects (N, 1) of actions (N, action_dim); NaN where the puck was not sent to the top border."""
+        from sim import (
+            air_hockey_kernel as kernel,
+        )  # numba: 0.35 s to import, and a worker on `orch sim` never needs it
+
         actions = np.ascontiguousarray(self.action_space.check_batch(actions, "actions"))
         effects = np.empty((actions.shape[0], 1))
         config = self.config
