@@ -1,5 +1,6 @@
 """A process imports only its own subcommand: workers, simulators and teachers start without the results
-tools (matplotlib, scipy.stats), which were two thirds of their start-up time."""
+tools (matplotlib, scipy.stats, DuckDB), which were two thirds of their start-up time, and a worker that
+queries `orch sim` runs without numba."""
 
 from __future__ import annotations
 
@@ -11,22 +12,25 @@ import pytest
 
 from cli.main import SUBCOMMANDS, main
 
-RESULTS_TOOLS = ("matplotlib", "scipy.stats")
-"""The heavy ones, 0.4 and 0.65 s each here; DuckDB (0.09 s) comes with the results package every process uses."""
+RESULTS_TOOLS = ("matplotlib", "scipy.stats", "duckdb")
+"""The heavy ones: 0.4, 0.65 and 0.1 s each here."""
 PROBE = """
-import json, sys
+import importlib, json, sys
 from cli.main import main
+for module in sys.argv[2:]:
+    importlib.import_module(module)
 try:
     main([sys.argv[1], "--help"])
 except SystemExit:
     pass
-print(json.dumps(sorted(name for name in sys.modules if name.split(".")[0] in ("matplotlib", "scipy"))))
+print(json.dumps(sorted(name for name in sys.modules if name.split(".")[0] in ("matplotlib", "scipy", "duckdb", "numba"))))
 """
 
 
-def loaded_by(subcommand: str) -> set[str]:
+def loaded_by(subcommand: str, *modules: str) -> set[str]:
+    """The heavy modules loaded by `orch SUBCOMMAND --help`, after importing `modules`."""
     done = subprocess.run(
-        [sys.executable, "-c", PROBE, subcommand], capture_output=True, text=True, timeout=60, check=True
+        [sys.executable, "-c", PROBE, subcommand, *modules], capture_output=True, text=True, timeout=60, check=True
     )
     return set(json.loads(done.stdout.strip().splitlines()[-1]))
 
@@ -35,6 +39,12 @@ def loaded_by(subcommand: str) -> set[str]:
 def test_a_process_starts_without_the_results_tools(subcommand: str) -> None:
     loaded = loaded_by(subcommand)
     assert not {name for name in loaded if name in RESULTS_TOOLS}, sorted(loaded)
+
+
+def test_a_worker_on_orch_sim_runs_without_numba_or_duckdb() -> None:
+    """numba (0.35 s) is the compiled simulator's: the worker's simulator is another process."""
+    loaded = loaded_by("worker", "orchestrator.worker", "orchestrator.resources", "learners.run")
+    assert not {name for name in loaded if name.split(".")[0] in ("numba", "duckdb")}, sorted(loaded)
 
 
 def test_the_results_commands_still_load_them() -> None:
