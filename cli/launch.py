@@ -265,7 +265,7 @@ def launch_command(
     settings = LaunchSettings(
         zenoh,
         workers,
-        max(1, workers) if simulators is None else simulators,
+        simulators,
         local_simulator,
         max_attempts,
         no_worker_patience,

@@ -52,7 +52,9 @@ class LaunchSettings:
 
     network: ZenohOptions
     workers: int
-    simulators: int = 1
+    simulators: int | None = None
+    """Local `orch sim` processes; None: one per local worker (at least 1), as a simulator answers one query
+    at a time and workers sharing one would wait for each other's batches."""
     local_simulator: bool = False
     max_attempts: int = 3
     no_worker_patience: float = 180.0
@@ -96,9 +98,8 @@ def run_launch(
     if not todo:
         return queue
     network = settings.network
-    simulators = (
-        [] if settings.local_simulator else [f"{network.experiment}-sim-{i}" for i in range(settings.simulators)]
-    )
+    count = max(1, settings.workers) if settings.simulators is None else settings.simulators
+    simulators = [] if settings.local_simulator else [f"{network.experiment}-sim-{i}" for i in range(count)]
     slurm = SlurmArray(checked(settings.slurm), slurm_logs_dir(out, network.experiment)) if settings.slurm else None
     view = LaunchView(len(todo), max(job.learner_config.actions for job in todo), labels or {})
     with (
