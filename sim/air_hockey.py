@@ -75,9 +75,8 @@ class AirHockeyEnv:
 
     def execute(self, actions: np.ndarray) -> np.ndarray:
         """Effects (N, 1) of actions (N, action_dim); NaN where the puck was not sent to the top border."""
-        from sim import (
-            air_hockey_kernel as kernel,
-        )  # numba: 0.35 s to import, and a worker on `orch sim` never needs it
+        # numba takes 0.35 s to import, and a worker that queries `orch sim` never needs it.
+        from sim import air_hockey_kernel as kernel
 
         actions = np.ascontiguousarray(self.action_space.check_batch(actions, "actions"))
         effects = np.empty((actions.shape[0], 1))
